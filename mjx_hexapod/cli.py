@@ -1,0 +1,137 @@
+"""Command line of the experiment scripts: presets, one option per config field, validation first.
+
+Every config field is an option ``--section.field VALUE`` (``--help`` lists
+them with their preset defaults); common ones have short names (``--seeds``,
+``--generations``, ``--families``, ``--backend``). All values are validated
+before any work starts; a bad one exits with status 2 and names the field,
+the value and what is allowed, writing nothing.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from pathlib import Path
+
+from mjx_hexapod.config import DEFAULT, Config, ConfigError, field_types, override
+
+PRESETS = {
+    # Table II and the paper's 1000 generations, 10 source trials, 5 seeds.
+    "paper": {},
+    # A few minutes on a 2-core CPU (native backend).
+    "quick": {"experiment.seeds": 3, "experiment.source_trials": 2, "experiment.generations": 40,
+              "experiment.target_generations": 40, "experiment.block": 10, "experiment.checkpoint_every": 10,
+              "experiment.generalisation_terrains": 2, "control.episode_time": 3.0},
+    # Seconds, for tests.
+    "smoke": {"experiment.seeds": 2, "experiment.source_trials": 2, "experiment.generations": 4,
+              "experiment.target_generations": 4, "experiment.block": 2, "experiment.checkpoint_every": 2,
+              "experiment.generalisation_terrains": 1, "experiment.video": False,
+              "control.episode_time": 0.6, "control.settle_time": 0.2, "mgg.offspring": 4},
+}
+SHORT = {"seeds": "experiment.seeds", "generations": "experiment.generations",
+         "target-generations": "experiment.target_generations", "families": "mgg.families",
+         "source-trials": "experiment.source_trials", "block": "experiment.block"}
+
+
+def preset_config(name: str) -> Config:
+    if name not in PRESETS:
+        raise ConfigError(f"--preset={name!r} is not allowed: one of {sorted(PRESETS)}")
+    return override(DEFAULT, PRESETS[name])
+
+
+def _parse_value(text: str, kind: type):
+    if kind is bool:
+        low = text.lower()
+        if low in ("1", "true", "yes", "on"):
+            return True
+        if low in ("0", "false", "no", "off"):
+            return False
+        raise ValueError("expected true or false")
+    if kind is tuple:
+        return json.loads(text)
+    if kind is int:
+        return int(text)
+    if kind is float:
+        return float(text)
+    return text
+
+
+def build_parser(description: str, preset_default: str = "paper") -> argparse.ArgumentParser:
+    p = argparse.ArgumentParser(description=description, formatter_class=argparse.RawDescriptionHelpFormatter,
+                                epilog="Presets: " + "; ".join(f"{k}: {v or 'Table II defaults'}" for k, v in PRESETS.items()))
+    p.add_argument("--preset", default=preset_default, help=f"one of {sorted(PRESETS)} (default {preset_default})")
+    p.add_argument("--backend", default=None, help="auto | mjx | native (default: the preset's, 'auto': MJX on a GPU)")
+    p.add_argument("--out", default=None, help="run folder (default: a new timestamped folder under runs/)")
+    p.add_argument("--resume", default=None, metavar="DIR", help="continue the run in DIR from its latest checkpoint")
+    p.add_argument("--allow-version-change", action="store_true",
+                   help="with --resume: continue although package versions differ")
+    p.add_argument("--no-progress", action="store_true", help="no progress bar")
+    for short, full in SHORT.items():
+        p.add_argument(f"--{short}", dest=full, default=None, metavar="N", help=f"same as --{full}")
+    base = DEFAULT.to_dict()
+    for key, kind in field_types().items():
+        section, field = key.split(".")
+        if key in SHORT.values():
+            continue
+        default = base[section][field]
+        p.add_argument(f"--{key}", dest=key, default=None, metavar=kind.__name__.upper(),
+                       help=f"default {json.dumps(default)} (paper preset)")
+    return p
+
+
+def config_from_args(args: argparse.Namespace) -> Config:
+    """The preset with every given option applied, validated (raises ConfigError)."""
+    config = preset_config(args.preset)
+    types = field_types()
+    given = {}
+    for key, kind in types.items():
+        text = getattr(args, key, None)
+        if text is None:
+            continue
+        try:
+            given[key] = _parse_value(str(text), kind)
+        except (ValueError, json.JSONDecodeError) as err:
+            raise ConfigError(f"--{key}={text!r} is not a valid {kind.__name__}: {err}") from None
+    if args.backend is not None:
+        given["experiment.backend"] = args.backend
+    return override(config, given)
+
+
+def fail(message: str, status: int = 2):
+    print(f"error: {message}", file=sys.stderr)
+    sys.exit(status)
+
+
+def main(argv=None, description: str = "", tasks=("source", "target"), preset_default: str = "paper") -> int:
+    """Entry point of experiments/transfer.py and experiments/source.py."""
+    parser = build_parser(description, preset_default)
+    args = parser.parse_args(argv)
+    from mjx_hexapod import report, runner
+
+    try:
+        if args.resume:
+            run = runner.Run.resume(args.resume, backend=args.backend,
+                                    allow_version_change=args.allow_version_change, progress=not args.no_progress)
+        else:
+            config = config_from_args(args)
+            out = Path(args.out) if args.out else runner.default_out()
+            runner.check_out_arg(out)
+            run = runner.Run.create(out, config, config.experiment.backend, progress=not args.no_progress,
+                                    tasks=tasks)
+    except (ConfigError, runner.RunFolderError) as err:
+        fail(str(err))
+    print(f"run folder: {run.out}  backend: {run.backend}", flush=True)
+    try:
+        res = run.execute()
+    except runner.Interrupted as err:
+        print(str(err), file=sys.stderr, flush=True)
+        return 130
+    if "target" in run.tasks:
+        print(report.summary_table(res))
+    else:
+        best = [b[-1] for b in res["source"]["best"]]
+        print("final best fitness per run: " + ", ".join(f"{x:.3f}" for x in best))
+    print(f"results: {run.out / 'results.json'}")
+    return 0
+
