@@ -71,7 +71,7 @@ class ControlConfig:
     settle_time: float = 0.5  # s standing in the initial posture before walking
     episode_time: float = 4.0  # s of walking that is scored
     record_every: int = 10  # physics steps between recorded frames
-    max_speed: float = 0.5  # m/s, bound used to check the rough area is large enough
+    max_speed: float = 0.35  # m/s, bound on walking speed; checks the rough area is large enough
 
 
 @dataclasses.dataclass(frozen=True)

@@ -13,6 +13,10 @@
 The record returns the three weighted terms beside ``total``. A rollout that
 diverged (NaN, a joint faster than ``fitness.max_qvel``) or fell (the torso
 upside down in any frame) gets ``total = fitness.worst``, below any valid f.
+So does a rollout that moved faster on average than ``control.max_speed``:
+such distances come from solver glitches (a foot popping out of a block
+launches the robot), not from walking, and the GA would otherwise breed
+the glitch (seen once on MJX: f = 22 against about 5 for real gaits).
 """
 
 from __future__ import annotations
@@ -72,6 +76,7 @@ def fitness(traj: Trajectory, config: Config = DEFAULT, area_half_width: float =
     f_d = dist
     diverged = jnp.asarray(traj.nan) | (jnp.asarray(traj.max_qvel) > fz.max_qvel)
     diverged = diverged | ~jnp.all(jnp.isfinite(pos), axis=(-1, -2)) | ~jnp.all(jnp.isfinite(quat), axis=(-1, -2))
+    diverged = diverged | (dist > config.control.max_speed * config.walk_steps * config.control.timestep)
     fallen = jnp.any(up_z < 0.0, -1)
     left = jnp.any(jnp.max(jnp.abs(pos[..., :2]), -1) > area_half_width, -1)
     total = fz.eta_a * f_a + fz.eta_q * f_q + fz.eta_d * f_d
