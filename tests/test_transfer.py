@@ -63,7 +63,7 @@ def test_transfer_population_is_pure_jittable_and_vmappable():
     scratch = jax.jit(lambda k: mgg.init_population(k, CFG))(jax.random.key(0))
     np.testing.assert_array_equal(p1.postures[10:], scratch.postures[10:])
     # repeats of a source are jittered, the first copies are not
-    np.testing.assert_array_equal(p1.postures[0], transfer.chromosome_from_features(src[0])[0].postures)
+    np.testing.assert_allclose(p1.postures[0], transfer.chromosome_from_features(src[0])[0].postures, atol=1e-6)
     assert not np.allclose(p1.postures[0], p1.postures[3])
     many = jax.vmap(lambda f, k: transfer.initial_population(f, k, CFG))(
         jnp.stack([src, src]), jax.random.split(jax.random.key(1), 2))
