@@ -66,6 +66,8 @@ def build_parser(description: str, preset_default: str = "paper") -> argparse.Ar
     p.add_argument("--resume", default=None, metavar="DIR", help="continue the run in DIR from its latest checkpoint")
     p.add_argument("--allow-version-change", action="store_true",
                    help="with --resume: continue although package versions differ")
+    p.add_argument("--allow-config-change", action="store_true",
+                   help="with --resume: ignore config options that differ from the run's stored config")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
     for short, full in SHORT.items():
         p.add_argument(f"--{short}", dest=full, default=None, metavar="N", help=f"same as --{full}")
@@ -80,9 +82,8 @@ def build_parser(description: str, preset_default: str = "paper") -> argparse.Ar
     return p
 
 
-def config_from_args(args: argparse.Namespace) -> Config:
-    """The preset with every given option applied, validated (raises ConfigError)."""
-    config = preset_config(args.preset)
+def given_options(args: argparse.Namespace) -> dict:
+    """``{"section.field": value}`` of the config options given on the command line."""
     types = field_types()
     given = {}
     for key, kind in types.items():
@@ -93,9 +94,37 @@ def config_from_args(args: argparse.Namespace) -> Config:
             given[key] = _parse_value(str(text), kind)
         except (ValueError, json.JSONDecodeError) as err:
             raise ConfigError(f"--{key}={text!r} is not a valid {kind.__name__}: {err}") from None
+    return given
+
+
+def config_from_args(args: argparse.Namespace) -> Config:
+    """The preset with every given option applied, validated (raises ConfigError)."""
+    given = given_options(args)
     if args.backend is not None:
         given["experiment.backend"] = args.backend
-    return override(config, given)
+    return override(preset_config(args.preset), given)
+
+
+def check_resume_options(args: argparse.Namespace, stored: Config) -> None:
+    """Refuse config options that differ from a resumed run's config, naming them."""
+    flat = {f"{s}.{k}": v for s, sec in stored.to_dict().items() for k, v in sec.items()}
+    differ = {}
+    for k, v in given_options(args).items():
+        old = flat[k]
+        same = (list(old) == list(v)) if isinstance(old, (list, tuple)) else old == v
+        if not same:
+            differ[k] = (old, v)
+    if differ and not args.allow_config_change:
+        named = ", ".join(f"{k}: run {a!r} vs given {b!r}" for k, (a, b) in differ.items())
+        raise runner_error()(f"--resume {args.resume}: the run folder was made with another config ({named}); "
+                             "a resumed run keeps its stored config (pass --allow-config-change to ignore "
+                             "these options and continue with the stored config)")
+
+
+def runner_error():
+    from mjx_hexapod.runner import RunFolderError
+
+    return RunFolderError
 
 
 def fail(message: str, status: int = 2):
@@ -111,6 +140,8 @@ def main(argv=None, description: str = "", tasks=("source", "target"), preset_de
 
     try:
         if args.resume:
+            stored = runner.stored_config(args.resume)
+            check_resume_options(args, stored)
             run = runner.Run.resume(args.resume, backend=args.backend,
                                     allow_version_change=args.allow_version_change, progress=not args.no_progress)
         else:

@@ -245,6 +245,7 @@ class Run:
         import orbax.checkpoint as ocp
 
         steps = sorted(self.manager.all_steps(), reverse=True)
+        bad = []
         for step in steps:
             tree, errors = None, []
             for stage in (1, 0):  # the tree's shape depends on the stage it was saved at
@@ -255,7 +256,9 @@ class Run:
                     errors.append(f"{type(err).__name__}: {str(err)[:200]}")
             if tree is None:
                 self.log(f"checkpoint {step} is incomplete or corrupt ({errors[-1]}); falling back to an older one")
+                bad.append(step)
                 continue
+            self._set_aside(bad)
             for t in TASKS:
                 if t in tree:
                     self.states[t] = _wrap_key(jax.tree.map(jnp.asarray, tree[t]["state"]))
@@ -264,8 +267,25 @@ class Run:
             self._truncate_metrics()
             self.log(f"resumed {self.out} from checkpoint {step} ({self._describe()})")
             return
+        self._set_aside(bad)
         self.log(f"no complete checkpoint in {self.out}: starting the run from the beginning")
         (self.out / "metrics.jsonl").unlink(missing_ok=True)
+
+    def _set_aside(self, steps) -> None:
+        """Move unreadable checkpoints to corrupt_checkpoints/ (kept for inspection, out of orbax's way)."""
+        if not steps:
+            return
+        import shutil
+
+        self.manager.wait_until_finished()
+        self._manager.close()
+        self._manager = None
+        dest = self.out / "corrupt_checkpoints"
+        dest.mkdir(exist_ok=True)
+        for step in steps:
+            src = self.out / "checkpoints" / str(step)
+            if src.exists():
+                shutil.move(str(src), str(dest / f"{step}-{int(time.time())}"))
 
     def _describe(self) -> str:
         return ", ".join(f"{t} generation {int(np.asarray(self.states[t].generation).max())}"
@@ -418,6 +438,14 @@ class Run:
         if self._manager is not None:
             self._manager.wait_until_finished()
         return results
+
+
+def stored_config(out) -> Config:
+    """The config a run folder was made with (RunFolderError if it is not a run folder)."""
+    path = Path(out) / "config.json"
+    if not path.exists():
+        raise RunFolderError(f"--resume {out}: no config.json there, so it is not a run folder")
+    return from_dict(json.loads(path.read_text())["config"])
 
 
 def default_out(root: str = "runs") -> Path:

@@ -1,0 +1,196 @@
+"""The experiment script end to end at the smoke preset: outputs, bad input, kill / resume."""
+
+import json
+import os
+import shutil
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+ROOT = Path(__file__).resolve().parents[1]
+SCRIPT = ROOT / "experiments" / "transfer.py"
+BASE = ["--preset", "smoke", "--backend", "native", "--no-progress"]
+
+
+def cmd(*args):
+    return [sys.executable, str(SCRIPT), *args]
+
+
+def env():
+    e = dict(os.environ)
+    e["PYTHONPATH"] = str(ROOT) + os.pathsep + e.get("PYTHONPATH", "")
+    e["PYTHONUNBUFFERED"] = "1"
+    return e
+
+
+def run(*args, timeout=300):
+    return subprocess.run(cmd(*args), capture_output=True, text=True, timeout=timeout, env=env(), cwd=ROOT)
+
+
+@pytest.fixture(scope="session")
+def reference(tmp_path_factory):
+    out = tmp_path_factory.mktemp("ref") / "run"
+    p = run(*BASE, "--out", str(out))
+    assert p.returncode == 0, p.stderr[-3000:]
+    return out, p
+
+
+def comparable(out: Path) -> dict:
+    r = json.loads((out / "results.json").read_text())
+    return {"source": r["source"], "target": r["target"], "metrics": r["metrics"],
+            "best_gaits": r["best_gaits"], "generalisation": r["generalisation"], "evaluations": r["evaluations"]}
+
+
+def test_smoke_run_writes_everything(reference):
+    out, p = reference
+    for name in ("config.json", "metrics.jsonl", "results.json", "phases.md", "fig10_source_fitness.png",
+                 "fig11_posture_counts.png", "fig12_foot_paths.png", "fig13_motion_vectors.png",
+                 "fig14_target_transfer.png"):
+        assert (out / name).exists(), name
+    r = json.loads((out / "results.json").read_text())
+    seeds, gens = 2, 4
+    assert np.shape(r["source"]["best"]) == (seeds, gens + 1)
+    assert np.shape(r["target"]["transfer"]["best"]) == (seeds, gens + 1)
+    assert np.shape(r["target"]["scratch"]["mean"]) == (seeds, gens + 1)
+    assert r["evaluations"][0] == 20 and np.all(np.diff(r["evaluations"]) == 4)  # smoke: 4 offspring
+    for k in ("jumpstart", "time_to_threshold", "asymptotic", "area_ratio"):
+        m = r["metrics"][k]
+        assert len(m["per_seed"]) == seeds and len(m["ci95"]) == 2 and 0 <= m["p_value"] <= 1
+    assert "threshold" in r["metrics"]
+    assert np.shape(r["generalisation"]["transfer"]) == (seeds, 1)
+    # best fitness never decreases in any run
+    for curve in r["target"]["transfer"]["best"] + r["target"]["scratch"]["best"]:
+        assert np.all(np.diff(curve) >= 0)
+    meta = json.loads((out / "config.json").read_text())
+    assert meta["backend"] == "native" and meta["versions"]["mujoco"] and "experiment" in meta["config"]
+    rows = [json.loads(x) for x in (out / "metrics.jsonl").read_text().splitlines()]
+    assert [(x["task"], x["generation"]) for x in rows] == [("source", g) for g in (0, 2, 4)] + [
+        ("target", g) for g in (0, 2, 4)]
+    assert "jumpstart" in p.stdout and "transfer helped" in p.stdout
+    assert "Leg1" in (out / "phases.md").read_text()
+
+
+def test_help_lists_every_field():
+    p = run("--help")
+    assert p.returncode == 0
+    for opt in ("--mgg.insertion_rate", "--robot.kp", "--terrain.block_height", "--seeds", "--families", "--resume"):
+        assert opt in p.stdout
+
+
+@pytest.mark.parametrize("args,field", [
+    (["--seeds", "0"], "experiment.seeds"),
+    (["--mgg.insertion_rate", "1.5"], "mgg.insertion_rate"),
+    (["--families", "11"], "mgg.families"),
+    (["--mgg.min_postures", "5", "--mgg.max_postures", "4"], "min_postures"),
+    (["--backend", "gpu"], "experiment.backend"),
+    (["--preset", "huge"], "preset"),
+    (["--mgg.offspring", "0"], "mgg.offspring"),
+    (["--generations", "ten"], "experiment.generations"),
+])
+def test_bad_input_is_refused_before_work(tmp_path, args, field):
+    out = tmp_path / "never"
+    p = run(*BASE, "--out", str(out), *args, timeout=120)
+    assert p.returncode == 2
+    assert field in p.stderr
+    assert not out.exists()
+
+
+def test_existing_out_is_not_overwritten(reference, tmp_path):
+    out = tmp_path / "taken"
+    out.mkdir()
+    (out / "precious.txt").write_text("keep me")
+    p = run(*BASE, "--out", str(out), timeout=120)
+    assert p.returncode == 2 and "refusing to overwrite" in p.stderr
+    assert (out / "precious.txt").read_text() == "keep me" and len(list(out.iterdir())) == 1
+
+
+def _wait_for(pred, proc, limit=240):
+    t0 = time.time()
+    while time.time() - t0 < limit:
+        if pred():
+            return True
+        if proc.poll() is not None:
+            return False
+        time.sleep(0.01)
+    return False
+
+
+def _rows(out):
+    try:
+        return [json.loads(x) for x in (out / "metrics.jsonl").read_text().splitlines() if x.strip()]
+    except (OSError, json.JSONDecodeError):
+        return []
+
+
+def _saving(out):
+    d = out / "checkpoints"
+    return d.exists() and any("tmp" in p.name for p in d.iterdir())
+
+
+KILL_POINTS = {
+    "during_first_block": lambda out: any(r["task"] == "source" for r in _rows(out)),
+    "during_a_save": _saving,
+    "between_tasks": lambda out: any(r["task"] == "source" and r["generation"] == 4 for r in _rows(out)),
+}
+
+
+@pytest.mark.parametrize("point", list(KILL_POINTS))
+def test_sigkill_then_resume_is_bit_identical(reference, tmp_path, point):
+    out = tmp_path / "run"
+    proc = subprocess.Popen(cmd(*BASE, "--out", str(out)), stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                            env=env(), cwd=ROOT)
+    hit = _wait_for(lambda: KILL_POINTS[point](out), proc)
+    proc.send_signal(signal.SIGKILL)
+    proc.communicate(timeout=60)
+    assert hit, f"the run ended before reaching {point}"
+    p = run("--resume", str(out), "--no-progress")
+    assert p.returncode == 0, p.stderr[-3000:]
+    assert comparable(out) == comparable(reference[0])
+    rows = [(r["task"], r["generation"]) for r in _rows(out)]
+    assert len(rows) == len(set(rows)) == 6  # no row twice after the resume
+
+
+def test_sigint_saves_and_says_how_to_resume(reference, tmp_path):
+    out = tmp_path / "run"
+    proc = subprocess.Popen(cmd(*BASE, "--out", str(out)), stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                            text=True, env=env(), cwd=ROOT)
+    assert _wait_for(lambda: any(r["task"] == "source" for r in _rows(out)), proc)
+    proc.send_signal(signal.SIGINT)
+    _, err = proc.communicate(timeout=240)
+    assert proc.returncode == 130
+    assert f"--resume {out}" in err
+    assert any(p.name.isdigit() for p in (out / "checkpoints").iterdir())
+    p = run("--resume", str(out), "--no-progress")
+    assert p.returncode == 0, p.stderr[-3000:]
+    assert comparable(out) == comparable(reference[0])
+
+
+def test_corrupt_latest_checkpoint_falls_back(reference, tmp_path):
+    out = tmp_path / "run"
+    shutil.copytree(reference[0], out)
+    steps = sorted(int(p.name) for p in (out / "checkpoints").iterdir() if p.name.isdigit())
+    latest = out / "checkpoints" / str(steps[-1])
+    for f in latest.rglob("*"):
+        if f.is_file() and f.stat().st_size > 0 and "METADATA" not in f.name and "commit" not in f.name:
+            f.write_bytes(b"garbage")
+    p = run("--resume", str(out), "--no-progress")
+    assert p.returncode == 0, p.stderr[-3000:]
+    assert "falling back" in p.stdout + p.stderr
+    assert comparable(out) == comparable(reference[0])
+
+
+def test_resume_refuses_other_versions_and_configs(reference, tmp_path):
+    out = tmp_path / "run"
+    shutil.copytree(reference[0], out)
+    p = run("--resume", str(out), "--mgg.population", "30", "--no-progress", timeout=120)
+    assert p.returncode == 2 and "mgg.population" in p.stderr
+    meta = json.loads((out / "config.json").read_text())
+    meta["versions"]["mujoco"] = "0.0.1"
+    (out / "config.json").write_text(json.dumps(meta))
+    p = run("--resume", str(out), "--no-progress", timeout=120)
+    assert p.returncode == 2 and "mujoco" in p.stderr and "--allow-version-change" in p.stderr
