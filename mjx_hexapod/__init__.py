@@ -6,6 +6,9 @@ jax: it applies the CPU hang guard for jaxlib 0.10 (``_xla_guard``).
 """
 
 from mjx_hexapod import _xla_guard  # noqa: F401  (must run before jax is imported)
+from mjx_hexapod.viz import _ensure_gl as _gl  # noqa: E402
+
+_gl()  # headless rendering: MuJoCo picks its GL backend when it is first imported
 
 from mjx_hexapod.config import Config, ConfigError, DEFAULT  # noqa: E402
 from mjx_hexapod.evaluate import evaluate, make_evaluator  # noqa: E402

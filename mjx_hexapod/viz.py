@@ -13,8 +13,6 @@ import os
 
 import numpy as np
 
-from mjx_hexapod import constants
-
 
 def _plt():
     import matplotlib
@@ -78,7 +76,7 @@ def foot_path_figure(paths, title="Foot paths over one cycle (Fig. 12)"):
     p = np.asarray(paths)
     closed = np.concatenate([p, p[:1]], 0)
     fig, (top, side) = plt.subplots(1, 2, figsize=(10, 4))
-    for leg in range(constants.N_LEGS):
+    for leg in range(p.shape[1]):
         top.plot(closed[:, leg, 0], closed[:, leg, 1], "-o", ms=3, label=f"leg {leg + 1}")
         side.plot(closed[:, leg, 0], closed[:, leg, 2], "-o", ms=3, label=f"leg {leg + 1}")
     top.set(xlabel="x (forward) [m]", ylabel="y (left) [m]", title="top view", aspect="equal")
@@ -96,7 +94,7 @@ def motion_vector_figure(means, vectors, phases=None, title="Motion vectors of t
     fig, ax = plt.subplots(figsize=(5, 5))
     ax.quiver(m[:, 0] - v[:, 0] / 2, m[:, 1] - v[:, 1] / 2, v[:, 0], v[:, 1], angles="xy", scale_units="xy", scale=1,
               width=0.006)
-    for leg in range(constants.N_LEGS):
+    for leg in range(m.shape[0]):
         label = f"leg {leg + 1}" + (f"\nphase {phases[leg]:.2f}" if phases is not None else "")
         ax.annotate(label, m[leg, :2], textcoords="offset points", xytext=(6, 6), fontsize=8)
     ax.set(xlabel="x (forward) [m]", ylabel="y (left) [m]", title=title, aspect="equal")
@@ -133,7 +131,7 @@ def render_gait(chromosome, terrain: str = "flat", seed: int = 0, config=None, s
     _ensure_gl()
     import mujoco
 
-    from mjx_hexapod import robot
+    from mjx_hexapod import constants, robot
     from mjx_hexapod.config import DEFAULT
     from mjx_hexapod.genome import control_schedule
 
