@@ -163,3 +163,32 @@ def write_video(frames, path, fps: int = 20) -> str:
     else:
         imageio.mimsave(path, list(frames), fps=fps, macro_block_size=8)
     return path
+
+
+COMPONENTS = (("total", "f (Eq. 2)"), ("heading", "eta_a f_a"), ("posture", "eta_q f_q"), ("distance", "eta_d f_d"))
+
+
+def landscape_figure(xs, ys, record, xlabel, ylabel, title="Fitness landscape"):
+    """Heat maps of f and its three weighted terms over a 2-D slice, ``record[name][len(xs), len(ys)]``."""
+    plt = _plt()
+    fig, axes = plt.subplots(1, 4, figsize=(16, 3.8))
+    for ax, (key, label) in zip(axes, COMPONENTS):
+        im = ax.imshow(np.asarray(record[key]).T, origin="lower", aspect="auto", cmap="viridis",
+                       extent=(xs[0], xs[-1], ys[0], ys[-1]))
+        ax.set(xlabel=xlabel, ylabel=ylabel, title=label)
+        fig.colorbar(im, ax=ax, shrink=0.85)
+    fig.suptitle(title)
+    fig.tight_layout()
+    return fig
+
+
+def line_figure(ts, record, title="Fitness along the line between two gaits", xlabel="t (0: first gait, 1: second)"):
+    """f and its three weighted terms along a 1-D slice."""
+    plt = _plt()
+    fig, ax = plt.subplots(figsize=(6, 4))
+    for key, label in COMPONENTS:
+        ax.plot(ts, record[key], "-o" if key == "total" else "--", ms=3, label=label)
+    ax.set(xlabel=xlabel, ylabel="fitness", title=title)
+    ax.legend()
+    fig.tight_layout()
+    return fig

@@ -1,0 +1,40 @@
+"""The notebooks run at tiny sizes and their .ipynb twins match the jupytext .py sources."""
+
+from pathlib import Path
+
+import jupytext
+import nbformat
+import pytest
+from nbclient import NotebookClient
+
+ROOT = Path(__file__).resolve().parents[1]
+NOTEBOOKS = ["fitness_landscape", "transfer_anatomy"]
+
+
+def with_parameters(nb, **params):
+    for cell in nb.cells:
+        if "parameters" in cell.metadata.get("tags", []):
+            cell.source += "\n" + "\n".join(f"{k} = {v!r}" for k, v in params.items())
+            return nb
+    raise AssertionError("no cell tagged 'parameters'")
+
+
+@pytest.mark.parametrize("name", NOTEBOOKS)
+def test_ipynb_matches_py(name):
+    py = jupytext.read(ROOT / "notebooks" / f"{name}.py")
+    ipynb = nbformat.read(ROOT / "notebooks" / f"{name}.ipynb", as_version=4)
+    assert [c.source for c in py.cells] == [c.source for c in ipynb.cells], f"run: jupytext --sync notebooks/{name}.py"
+
+
+@pytest.mark.parametrize("name", NOTEBOOKS)
+def test_notebook_runs_without_a_run_folder(name, tmp_path):
+    nb = jupytext.read(ROOT / "notebooks" / f"{name}.py")
+    params = {"save_dir": str(tmp_path)}
+    if name == "fitness_landscape":
+        params["grid"] = 3
+    with_parameters(nb, **params)
+    NotebookClient(nb, timeout=600, kernel_name="python3", resources={"metadata": {"path": str(ROOT)}}).execute()
+    pngs = sorted(p.name for p in tmp_path.glob("*.png"))
+    assert len(pngs) >= 3, pngs
+    errors = [o for c in nb.cells if c.cell_type == "code" for o in c.get("outputs", []) if o.output_type == "error"]
+    assert not errors
