@@ -8,8 +8,6 @@ the same compiled GA program drives either backend.
 
 from __future__ import annotations
 
-import functools
-
 import jax
 import jax.numpy as jnp
 import numpy as np
@@ -94,8 +92,3 @@ def make_evaluator(terrain: str, seed: int, backend: str, config: Config):
         return fitness(traj, config, area)
 
     return evaluate_native
-
-
-@functools.lru_cache(maxsize=None)
-def _jitted_evaluator(terrain: str, seed: int, backend: str, config: Config):
-    return jax.jit(make_evaluator(terrain, seed, backend, config))
