@@ -14,7 +14,8 @@ import json
 import sys
 from pathlib import Path
 
-from mjx_hexapod.config import DEFAULT, Config, ConfigError, field_types, override
+from mjx_hexapod.config import DEFAULT, Config, ConfigError, tuplify, field_types, override
+from mjx_hexapod.runner import RunFolderError
 
 PRESETS = {
     # Table II and the paper's 1000 generations, 10 source trials, 5 seeds.
@@ -108,23 +109,13 @@ def config_from_args(args: argparse.Namespace) -> Config:
 def check_resume_options(args: argparse.Namespace, stored: Config) -> None:
     """Refuse config options that differ from a resumed run's config, naming them."""
     flat = {f"{s}.{k}": v for s, sec in stored.to_dict().items() for k, v in sec.items()}
-    differ = {}
-    for k, v in given_options(args).items():
-        old = flat[k]
-        same = (list(old) == list(v)) if isinstance(old, (list, tuple)) else old == v
-        if not same:
-            differ[k] = (old, v)
+    differ = {k: (flat[k], v) for k, v in given_options(args).items() if flat[k] != tuplify(v)}
     if differ and not args.allow_config_change:
         named = ", ".join(f"{k}: run {a!r} vs given {b!r}" for k, (a, b) in differ.items())
-        raise runner_error()(f"--resume {args.resume}: the run folder was made with another config ({named}); "
+        raise RunFolderError(f"--resume {args.resume}: the run folder was made with another config ({named}); "
                              "a resumed run keeps its stored config (pass --allow-config-change to ignore "
                              "these options and continue with the stored config)")
 
-
-def runner_error():
-    from mjx_hexapod.runner import RunFolderError
-
-    return RunFolderError
 
 
 def fail(message: str, status: int = 2):
@@ -150,7 +141,7 @@ def main(argv=None, description: str = "", tasks=("source", "target"), preset_de
             runner.check_out_arg(out)
             run = runner.Run.create(out, config, config.experiment.backend, progress=not args.no_progress,
                                     tasks=tasks)
-    except (ConfigError, runner.RunFolderError) as err:
+    except (ConfigError, RunFolderError) as err:
         fail(str(err))
     print(f"run folder: {run.out}  backend: {run.backend}", flush=True)
     try:

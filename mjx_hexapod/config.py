@@ -183,9 +183,9 @@ _SECTION_CLASSES = {
 }
 
 
-def _tuplify(x: Any) -> Any:
+def tuplify(x: Any) -> Any:
     if isinstance(x, (list, tuple)):
-        return tuple(_tuplify(v) for v in x)
+        return tuple(tuplify(v) for v in x)
     return x
 
 
@@ -200,7 +200,7 @@ def from_dict(d: Mapping[str, Any]) -> Config:
         unknown = set(values) - known
         if unknown:
             raise ConfigError(f"unknown field(s) {sorted(unknown)} in section {name!r}")
-        kwargs[name] = cls(**{k: _tuplify(v) for k, v in values.items()})
+        kwargs[name] = cls(**{k: tuplify(v) for k, v in values.items()})
     return validate(Config(**kwargs))
 
 

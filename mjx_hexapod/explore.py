@@ -16,7 +16,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from mjx_hexapod import kinematics
-from mjx_hexapod.config import Config, from_dict, override
+from mjx_hexapod.config import DEFAULT, Config, from_dict, override
 from mjx_hexapod.evaluate import evaluate
 from mjx_hexapod.genome import Chromosome
 
@@ -97,7 +97,7 @@ def joint_slice(gait: Chromosome, posture: int, joints, n: int = 9, terrain: str
     ``joints``: two indices into the 18 angles (leg-major, e.g. ``(0, 1)`` = leg 1 joints 1 and 2).
     Returns ``(xs, ys, record)`` with ``record[name][n, n]`` (row: first joint, column: second).
     """
-    config = config or from_dict({})
+    config = config or DEFAULT
     lo, hi = kinematics.joint_limits(config)
     j1, j2 = joints
     xs, ys = np.linspace(lo[j1], hi[j1], n), np.linspace(lo[j2], hi[j2], n)
@@ -117,7 +117,7 @@ def duration_swing_slice(gait: Chromosome, durations, swings, terrain: str = "fl
     each duration is one batched call over all swing factors.
     Returns ``record[name][len(durations), len(swings)]``.
     """
-    config = config or from_dict({})
+    config = config or DEFAULT
     lo, hi = kinematics.joint_limits(config)
     swings = np.asarray(swings, float)
     p = np.broadcast_to(np.asarray(gait.postures), (len(swings),) + gait.postures.shape).copy()
@@ -150,4 +150,4 @@ def line_slice(a: Chromosome, b: Chromosome, n: int = 11, terrain: str = "flat",
     p = (1 - ts)[:, None, None] * pa + ts[:, None, None] * pb
     length = np.where(ts < 0.5, int(a.length), int(b.length)).astype(np.int32)
     batch = Chromosome(jnp.asarray(p, jnp.float32), jnp.asarray(length))
-    return ts, _record(evaluate(batch, terrain, seed, backend, config or from_dict({})), (n,))
+    return ts, _record(evaluate(batch, terrain, seed, backend, config or DEFAULT), (n,))

@@ -111,8 +111,16 @@ def results(run) -> dict:
     return res
 
 
-def write_figures(res: dict, knowledge, out, cfg) -> list[str]:
+def save_figures(figs: dict, out) -> list[str]:
+    """Write ``{file name: Figure}`` as PNG into ``out`` and close them."""
     plt = viz._plt()
+    for name, fig in figs.items():
+        fig.savefig(out / name, dpi=110)
+        plt.close(fig)
+    return list(figs)
+
+
+def write_figures(res: dict, knowledge, out, cfg) -> list[str]:
     s = res["source"]
     g = cfg.mgg
     counts = np.asarray(s["posture_counts"])  # [seeds, G+1, K]
@@ -127,10 +135,7 @@ def write_figures(res: dict, knowledge, out, cfg) -> list[str]:
         "fig14_target_transfer.png": viz.transfer_figure(t["transfer"]["best"], t["transfer"]["mean"],
                                                          t["scratch"]["best"], t["scratch"]["mean"]),
     }
-    for name, fig in figs.items():
-        fig.savefig(out / name, dpi=110)
-        plt.close(fig)
-    return list(figs)
+    return save_figures(figs, out)
 
 
 def write_videos(run, seed_best_src, best_tgt, src_fit, tgt_best_final) -> dict:
@@ -167,13 +172,10 @@ def source_results(run) -> dict:
         },
         "config": cfg.to_dict(),
     }
-    plt = viz._plt()
-    for name, fig in {
+    save_figures({
         "fig10_source_fitness.png": viz.fitness_figure(res["source"]["best"], res["source"]["mean"]),
         "fig11_posture_counts.png": viz.posture_count_figure(res["source"]["posture_counts"], cfg.mgg.min_postures),
-    }.items():
-        fig.savefig(out / name, dpi=110)
-        plt.close(fig)
+    }, out)
     return res
 
 

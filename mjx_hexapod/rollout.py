@@ -178,7 +178,7 @@ def rollout_native(
         out_pos[sl], out_quat[sl] = qpos[..., :3], qpos[..., 3:7]
         out_feet[sl] = sens.reshape(b, frames, constants.N_LEGS, 3)
         out_vmax[sl], out_nan[sl] = np.where(stalled, np.inf, vmax), nan
-    shape = flat.length.shape[:0] + chromosomes.batch_shape
+    shape = chromosomes.batch_shape
     traj = Trajectory(out_pos, out_quat, out_feet, out_vmax, out_nan)
     return jax.tree.map(lambda x: x.reshape(shape + x.shape[1:]), traj)
 

@@ -133,9 +133,7 @@ class Run:
     @classmethod
     def create(cls, out, config: Config, backend: str = "auto", **kw) -> "Run":
         out = Path(out)
-        if out.exists() and any(out.iterdir()):
-            raise RunFolderError(f"--out {out} exists and is not empty: refusing to overwrite it "
-                                 f"(continue it with --resume {out}, or choose another folder)")
+        check_out_arg(out)
         run = cls(out, config, backend, **kw)
         out.mkdir(parents=True, exist_ok=True)
         meta = run.metadata()
@@ -145,10 +143,7 @@ class Run:
     @classmethod
     def resume(cls, out, backend: str | None = None, allow_version_change: bool = False, **kw) -> "Run":
         out = Path(out)
-        path = out / "config.json"
-        if not path.exists():
-            raise RunFolderError(f"--resume {out}: no config.json there, so it is not a run folder")
-        meta = json.loads(path.read_text())
+        meta = read_metadata(out)
         config = from_dict(meta["config"])
         stored_backend = meta.get("backend")
         if backend not in (None, "auto") and resolve_backend(backend) != stored_backend:
@@ -195,7 +190,7 @@ class Run:
         return done
 
     def _tree(self) -> dict:
-        tree = {"stage": np.asarray(self._stage(), np.int32)}
+        tree = {"stage": np.asarray(0 if self.states["target"] is None else 1, np.int32)}
         for t in TASKS:
             if self.states[t] is not None:
                 tree[t] = {"state": jax.tree.map(np.asarray, _key_data(self.states[t])),
@@ -203,9 +198,6 @@ class Run:
         if self.features is not None:
             tree["features"] = np.asarray(self.features)
         return tree
-
-    def _stage(self) -> int:
-        return 0 if self.states["target"] is None else 1
 
     def save(self) -> None:
         import orbax.checkpoint as ocp
@@ -215,7 +207,7 @@ class Run:
 
     def _template(self, stage: int) -> dict:
         tree = {"stage": np.zeros((), np.int32)}
-        for i, t in enumerate(TASKS[: stage + 1]):
+        for t in TASKS[: stage + 1]:
             n_runs = self._n_runs(t)
             gens = self.specs[t].generations
             state = jax.eval_shape(lambda: _key_data(self._fake_state(n_runs)))
@@ -440,12 +432,17 @@ class Run:
         return results
 
 
-def stored_config(out) -> Config:
-    """The config a run folder was made with (RunFolderError if it is not a run folder)."""
+def read_metadata(out) -> dict:
+    """A run folder's config.json (RunFolderError if it is not a run folder)."""
     path = Path(out) / "config.json"
     if not path.exists():
         raise RunFolderError(f"--resume {out}: no config.json there, so it is not a run folder")
-    return from_dict(json.loads(path.read_text())["config"])
+    return json.loads(path.read_text())
+
+
+def stored_config(out) -> Config:
+    """The config a run folder was made with."""
+    return from_dict(read_metadata(out)["config"])
 
 
 def default_out(root: str = "runs") -> Path:
