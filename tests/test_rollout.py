@@ -43,9 +43,9 @@ def test_padding_never_reaches_the_controls(short_config):
 def test_mjx_matches_native(terrain, parity_config):
     """Same model, same controls, converged solver: float32 MJX vs float64 native.
 
-    After 0.7 s the torso agrees to 0.1 mm (measured: ~1e-7 m on flat ground).
+    After 0.7 s the torso agrees to 0.1 mm (benchmarks/parity.py measured 4.3e-7 m on flat ground).
     With the default 1-iteration solver both are unconverged in different
-    ways and drift apart by ~1 cm in 0.5 s, so the check uses 10 iterations.
+    ways and drift apart by up to 3.3 cm in 0.7 s, so the check uses 10 iterations.
     """
     batch = genome.stack([mh.tripod_gait(parity_config), mh.tripod_gait(parity_config, swing_deg=10.0)])
     ref = rollout.rollout(batch, terrain, 0, "native", parity_config)
@@ -60,7 +60,7 @@ def test_batch_of_one_equals_batch_of_eight(backend, short_config, parity_config
     """Native: bit-identical. MJX: XLA vectorises a batch of 8 differently from a batch of 1,
     so float32 sums round differently; with a converged solver the torso stays within
     0.1 mm. (With the default 1-iteration solver the unconverged contact solve amplifies
-    that rounding to about 1 mm while standing: measured, and why parity_config is used.)"""
+    that rounding to up to 2.6 cm in 0.7 s, benchmarks/parity.py: why parity_config is used.)"""
     cfg = short_config if backend == "native" else parity_config
     short_config = cfg
     pop = genome.stack([mh.tripod_gait(short_config, swing_deg=s) for s in np.linspace(5, 40, 8)])
