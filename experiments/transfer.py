@@ -4,7 +4,7 @@
     python experiments/transfer.py --preset quick            # a few minutes on a 2-core CPU
     python experiments/transfer.py --resume runs/20261213-2300   # continue an interrupted run
 
-Everything is in the package (mjx_hexapod.cli / runner / report); this script only parses arguments.
+Everything is in the package (mjx_hexapod.cli / pipeline / analysis / writers); this script only parses arguments.
 """
 
 import sys

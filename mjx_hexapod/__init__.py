@@ -3,35 +3,45 @@
 Reproduces "Motion Generation of Multi-Legged Robot by using Knowledge
 Transfer in Rough Terrain" at accelerator speed. Import this package before
 jax: it applies the CPU hang guard for jaxlib 0.10 (``_xla_guard``).
+
+Importing the package loads nothing else: the names below are imported when
+first used, so ``import mjx_hexapod.mgg`` (the optimiser) works on a machine
+without MuJoCo, and nothing touches OpenGL unless a video is rendered.
 """
 
 from mjx_hexapod import _xla_guard  # noqa: F401  (must run before jax is imported)
-from mjx_hexapod.viz import _ensure_gl as _gl  # noqa: E402
 
-_gl()  # headless rendering: MuJoCo picks its GL backend when it is first imported
+__version__ = "0.2.0"
 
-from mjx_hexapod.config import Config, ConfigError, DEFAULT  # noqa: E402
-from mjx_hexapod.evaluate import evaluate, make_evaluator  # noqa: E402
-from mjx_hexapod.fitness import Fitness  # noqa: E402
-from mjx_hexapod.gaits import tripod_gait  # noqa: E402
-from mjx_hexapod.genome import Chromosome  # noqa: E402
-from mjx_hexapod.kinematics import forward_kinematics, inverse_kinematics  # noqa: E402
-from mjx_hexapod.robot import make_model  # noqa: E402
-from mjx_hexapod.rollout import Trajectory  # noqa: E402
+_LAZY = {
+    "Chromosome": ("mjx_hexapod.genome", "Chromosome"),
+    "Config": ("mjx_hexapod.config", "Config"),
+    "ConfigError": ("mjx_hexapod.config", "ConfigError"),
+    "DEFAULT": ("mjx_hexapod.config", "DEFAULT"),
+    "Fitness": ("mjx_hexapod.fitness", "Fitness"),
+    "HexapodTask": ("mjx_hexapod.task", "HexapodTask"),
+    "MGG": ("mjx_hexapod.mgg", "MGG"),
+    "Trajectory": ("mjx_hexapod.rollout", "Trajectory"),
+    "evaluate": ("mjx_hexapod.evaluate", "evaluate"),
+    "forward_kinematics": ("mjx_hexapod.kinematics", "forward_kinematics"),
+    "inverse_kinematics": ("mjx_hexapod.kinematics", "inverse_kinematics"),
+    "make_model": ("mjx_hexapod.robot", "make_model"),
+    "tripod_gait": ("mjx_hexapod.gaits", "tripod_gait"),
+}
 
-__version__ = "0.1.0"
+__all__ = sorted(_LAZY)
 
-__all__ = [
-    "Chromosome",
-    "Config",
-    "ConfigError",
-    "DEFAULT",
-    "Fitness",
-    "Trajectory",
-    "evaluate",
-    "forward_kinematics",
-    "inverse_kinematics",
-    "make_evaluator",
-    "make_model",
-    "tripod_gait",
-]
+
+def __getattr__(name):
+    if name in _LAZY:
+        import importlib
+
+        module, attr = _LAZY[name]
+        value = getattr(importlib.import_module(module), attr)
+        globals()[name] = value
+        return value
+    raise AttributeError(f"module 'mjx_hexapod' has no attribute {name!r}")
+
+
+def __dir__():
+    return sorted(list(globals()) + list(_LAZY))

@@ -1,10 +1,10 @@
 """Command line of the experiment scripts: presets, one option per config field, validation first.
 
 Every config field is an option ``--section.field VALUE`` (``--help`` lists
-them with their preset defaults); common ones have short names (``--seeds``,
-``--generations``, ``--families``, ``--backend``). All values are validated
-before any work starts; a bad one exits with status 2 and names the field,
-the value and what is allowed, writing nothing.
+each with its meaning, unit and the preset's value); common ones have short
+names (``--seeds``, ``--generations``, ``--families``, ``--backend``). All
+values are validated before any work starts; a bad one exits with status 2
+and names the field, the value and what is allowed, writing nothing.
 """
 
 from __future__ import annotations
@@ -14,25 +14,36 @@ import json
 import sys
 from pathlib import Path
 
-from mjx_hexapod.config import DEFAULT, Config, ConfigError, tuplify, field_types, override
-from mjx_hexapod.runner import RunFolderError
+from mjx_hexapod.config import DEFAULT, Config, ConfigError, field_help, field_types, override, tuplify
+from mjx_hexapod.store import RunFolderError
 
 PRESETS = {
     # Table II and the paper's 1000 generations, 10 source trials, 5 seeds.
     "paper": {},
+    # 20 seeds at the paper's evaluation budget (10 families x 100 generations = 10,000 offspring a run).
+    "study": {"experiment.seeds": 20, "mgg.families": 10, "experiment.generations": 100,
+              "experiment.target_generations": 100, "experiment.block": 50, "experiment.checkpoint_every": 50},
     # A few minutes on a 2-core CPU (native backend).
     "quick": {"experiment.seeds": 3, "experiment.source_trials": 2, "experiment.generations": 40,
               "experiment.target_generations": 40, "experiment.block": 10, "experiment.checkpoint_every": 10,
-              "experiment.generalisation_terrains": 2, "control.episode_time": 3.0},
+              "experiment.generalisation_terrains": 2, "experiment.fidelity_starts": 4,
+              "control.episode_time": 3.0},
     # Seconds, for tests.
     "smoke": {"experiment.seeds": 2, "experiment.source_trials": 2, "experiment.generations": 4,
               "experiment.target_generations": 4, "experiment.block": 2, "experiment.checkpoint_every": 2,
-              "experiment.generalisation_terrains": 1, "experiment.video": False,
-              "control.episode_time": 0.6, "control.settle_time": 0.2, "mgg.offspring": 4},
+              "experiment.generalisation_terrains": 1, "experiment.video": False, "experiment.fidelity": False,
+              "experiment.fidelity_starts": 2, "control.episode_time": 0.6, "control.settle_time": 0.2,
+              "mgg.offspring": 4},
 }
+PRESET_NOTES = {"paper": "Table II, 1000 + 1000 generations, 5 seeds x 10 source trials",
+                "study": "20 seeds at the paper's evaluation budget (10 families x 100 generations)",
+                "quick": "a few minutes on a 2-core CPU", "smoke": "seconds, for tests"}
 SHORT = {"seeds": "experiment.seeds", "generations": "experiment.generations",
          "target-generations": "experiment.target_generations", "families": "mgg.families",
          "source-trials": "experiment.source_trials", "block": "experiment.block"}
+# Fields the source task alone (experiments/source.py) never reads.
+TARGET_ONLY = ("terrain.", "transfer.", "experiment.target_generations", "experiment.terrain_seed",
+               "experiment.generalisation_terrains", "experiment.threshold_frac")
 
 
 def preset_config(name: str) -> Config:
@@ -58,11 +69,21 @@ def _parse_value(text: str, kind: type):
     return text
 
 
-def build_parser(description: str, preset_default: str = "paper") -> argparse.ArgumentParser:
+def _presets_text() -> str:
+    lines = ["presets (each sets only the fields listed; everything else is the paper's default):"]
+    for name, fields in PRESETS.items():
+        lines.append(f"  {name:<6} {PRESET_NOTES[name]}")
+        for k, v in fields.items():
+            lines.append(f"           {k} = {json.dumps(v)}")
+    return "\n".join(lines)
+
+
+def build_parser(description: str, preset_default: str = "paper", tasks=("source", "target")) -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(description=description, formatter_class=argparse.RawDescriptionHelpFormatter,
-                                epilog="Presets: " + "; ".join(f"{k}: {v or 'Table II defaults'}" for k, v in PRESETS.items()))
+                                epilog=_presets_text())
     p.add_argument("--preset", default=preset_default, help=f"one of {sorted(PRESETS)} (default {preset_default})")
-    p.add_argument("--backend", default=None, help="auto | mjx | native (default: the preset's, 'auto': MJX on a GPU)")
+    p.add_argument("--backend", default=None,
+                   help="auto | mjx | native (default auto: MJX where JAX sees a GPU, the native simulator otherwise)")
     p.add_argument("--out", default=None, help="run folder (default: a new timestamped folder under runs/)")
     p.add_argument("--resume", default=None, metavar="DIR", help="continue the run in DIR from its latest checkpoint")
     p.add_argument("--allow-version-change", action="store_true",
@@ -70,24 +91,30 @@ def build_parser(description: str, preset_default: str = "paper") -> argparse.Ar
     p.add_argument("--allow-config-change", action="store_true",
                    help="with --resume: ignore config options that differ from the run's stored config")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
-    for short, full in SHORT.items():
-        p.add_argument(f"--{short}", dest=full, default=None, metavar="N", help=f"same as --{full}")
+    helps = field_help()
     base = DEFAULT.to_dict()
+    source_only = "target" not in tasks
+    for short, full in SHORT.items():
+        if source_only and full.startswith(TARGET_ONLY):
+            continue
+        p.add_argument(f"--{short}", dest=full, default=None, metavar="N", help=f"{helps[full]} (= --{full})")
+    groups = {}
     for key, kind in field_types().items():
         section, field = key.split(".")
-        if key in SHORT.values():
+        if key in SHORT.values() or (source_only and key.startswith(TARGET_ONLY)):
             continue
-        default = base[section][field]
-        p.add_argument(f"--{key}", dest=key, default=None, metavar=kind.__name__.upper(),
-                       help=f"default {json.dumps(default)} (paper preset)")
+        if section not in groups:
+            groups[section] = p.add_argument_group(f"{section} options")
+        default = json.dumps(base[section][field])
+        groups[section].add_argument(f"--{key}", dest=key, default=None, metavar=kind.__name__.upper(),
+                                     help=f"{helps[key]}; default {default}")
     return p
 
 
 def given_options(args: argparse.Namespace) -> dict:
     """``{"section.field": value}`` of the config options given on the command line."""
-    types = field_types()
     given = {}
-    for key, kind in types.items():
+    for key, kind in field_types().items():
         text = getattr(args, key, None)
         if text is None:
             continue
@@ -117,6 +144,20 @@ def check_resume_options(args: argparse.Namespace, stored: Config) -> None:
                              "these options and continue with the stored config)")
 
 
+def backend_note(requested: str, resolved: str) -> str | None:
+    """A line explaining the backend choice, or a warning where it will be slow."""
+    import jax
+
+    gpu = any(d.platform == "gpu" for d in jax.devices())
+    if requested == "auto":
+        return ("backend auto: JAX sees a GPU, so MJX (batched rollouts on the GPU)" if gpu else
+                "backend auto: no GPU visible to JAX, so the native MuJoCo simulator (several times faster than "
+                "MJX on a CPU)")
+    if resolved == "mjx" and not gpu:
+        return ("warning: --backend mjx without a GPU: MJX on a CPU runs several times slower than the native "
+                "simulator (docs/performance.md); --backend native or auto is faster here")
+    return None
+
 
 def fail(message: str, status: int = 2):
     print(f"error: {message}", file=sys.stderr)
@@ -125,35 +166,39 @@ def fail(message: str, status: int = 2):
 
 def main(argv=None, description: str = "", tasks=("source", "target"), preset_default: str = "paper") -> int:
     """Entry point of experiments/transfer.py and experiments/source.py."""
-    parser = build_parser(description, preset_default)
+    parser = build_parser(description, preset_default, tasks)
     args = parser.parse_args(argv)
-    from mjx_hexapod import report, runner
+    from mjx_hexapod import analysis, pipeline, store
 
     try:
         if args.resume:
-            stored = runner.stored_config(args.resume)
+            stored = store.RunStore.open(args.resume).config
             check_resume_options(args, stored)
-            run = runner.Run.resume(args.resume, backend=args.backend,
-                                    allow_version_change=args.allow_version_change, progress=not args.no_progress)
+            exp = pipeline.Experiment.resume(args.resume, backend=args.backend,
+                                             allow_version_change=args.allow_version_change,
+                                             progress=not args.no_progress)
+            requested = stored.experiment.backend
         else:
             config = config_from_args(args)
-            out = Path(args.out) if args.out else runner.default_out()
-            runner.check_out_arg(out)
-            run = runner.Run.create(out, config, config.experiment.backend, progress=not args.no_progress,
-                                    tasks=tasks)
+            out = Path(args.out) if args.out else pipeline.default_out()
+            store.check_new_folder(out)
+            exp = pipeline.Experiment.create(out, config, config.experiment.backend, progress=not args.no_progress,
+                                             tasks=tasks)
+            requested = config.experiment.backend
     except (ConfigError, RunFolderError) as err:
         fail(str(err))
-    print(f"run folder: {run.out}  backend: {run.backend}", flush=True)
+    note = backend_note(requested, exp.backend)
+    if note:
+        print(note, file=sys.stderr, flush=True)
+    print(f"run folder: {exp.out}  backend: {exp.backend}", flush=True)
     try:
-        res = run.execute()
-    except runner.Interrupted as err:
+        res = exp.execute()
+    except pipeline.Interrupted as err:
         print(str(err), file=sys.stderr, flush=True)
         return 130
-    if "target" in run.tasks:
-        print(report.summary_table(res))
-    else:
-        best = [b[-1] for b in res["source"]["best"]]
+    print(analysis.summary_table(res))
+    if "target" not in exp.tasks:
+        best = [b[-1] for b in res["source"]["trials_best"] for b in b]
         print("final best fitness per run: " + ", ".join(f"{x:.3f}" for x in best))
-    print(f"results: {run.out / 'results.json'}")
+    print(f"results: {exp.out / 'results.json'}")
     return 0
-

@@ -20,117 +20,151 @@ class ConfigError(ValueError):
     """A config field (or CLI option) holds a value outside what is allowed."""
 
 
+def F(default, help: str):
+    """A config field with its one-line meaning (shown by ``--help``, unit in brackets)."""
+    return dataclasses.field(default=default, metadata={"help": help})
+
+
 @dataclasses.dataclass(frozen=True)
 class RobotConfig:
     """Body and legs (paper section II, Fig. 1-2, Table I). Lengths in m, masses in kg."""
 
-    body_length: float = 0.30
-    body_width: float = 0.16
-    body_height: float = 0.04
-    body_mass: float = 1.0
-    # Fore-aft distance between neighbouring leg mounts (legs at equal spacing).
-    leg_spacing: float = 0.12
-    l1: float = 0.04  # coxa, hip (joint 1) to joint 2
-    l2: float = 0.08  # femur, joint 2 to joint 3
-    l3: float = 0.10  # tibia, joint 3 to the foot centre
-    segment_mass: float = 0.03
-    foot_radius: float = 0.012
-    # Table I, degrees: joint 1 swing, joint 2 lift, joint 3 knee.
-    joint_range_deg: tuple = ((-45.0, 45.0), (0.0, 60.0), (0.0, 60.0))
-    initial_deg: tuple = (0.0, 45.0, 45.0)
-    kp: float = 8.0  # position-actuator gain, N m / rad
-    joint_damping: float = 0.15
-    armature: float = 0.002
-    max_torque: float = 3.0
-    friction: float = 1.0
+    body_length: float = F(0.30, "torso length along x [m]")
+    body_width: float = F(0.16, "torso width along y [m]")
+    body_height: float = F(0.04, "torso height [m]")
+    body_mass: float = F(1.0, "torso mass [kg]")
+    leg_spacing: float = F(0.12, "fore-aft distance between neighbouring leg mounts [m] (equal spacing)")
+    l1: float = F(0.04, "coxa length, joint 1 to joint 2 [m]")
+    l2: float = F(0.08, "femur length, joint 2 to joint 3 [m]")
+    l3: float = F(0.10, "tibia length, joint 3 to the foot centre [m]")
+    segment_mass: float = F(0.03, "mass of each leg segment [kg]")
+    foot_mass: float = F(0.005, "mass of each foot sphere [kg]")
+    foot_radius: float = F(0.012, "foot sphere radius [m]")
+    joint_range_deg: tuple = F(((-45.0, 45.0), (0.0, 60.0), (0.0, 60.0)),
+                               "Table I ranges of joints 1-3 [deg]: swing, lift, knee")
+    initial_deg: tuple = F((0.0, 45.0, 45.0), "Table I initial angles of joints 1-3 [deg]")
+    kp: float = F(8.0, "position-servo gain [N m/rad]")
+    joint_damping: float = F(0.15, "joint damping [N m s/rad]")
+    armature: float = F(0.002, "joint armature (rotor inertia) [kg m^2]")
+    max_torque: float = F(3.0, "servo torque limit [N m]")
+    friction: float = F(1.0, "foot sliding friction coefficient")
+    contact_solref: tuple = F((0.02, 1.0), "contact solref (time constant [s], damping ratio); 4 timesteps, "
+                                           "see docs/design.md")
 
 
 @dataclasses.dataclass(frozen=True)
 class TerrainConfig:
     """Rough terrain (paper IV.A): blocks 10-20% of the body length in a grid, random yaw."""
 
-    blocks_per_side: int = 20  # 20 x 20 = 400 blocks
-    block_size_frac: tuple = (0.10, 0.20)  # of robot.body_length
-    block_height: tuple = (0.01, 0.025)  # m
-    grid_pitch: float = 0.15  # m between block centres
-    representation: str = "boxes"  # "boxes" | "hfield"
-    hfield_cell: float = 0.01  # m, only for representation="hfield"
-    max_geom_pairs: int = 24
-    max_contact_points: int = 32
+    blocks_per_side: int = F(20, "blocks per side of the grid (20 x 20 = 400, the paper)")
+    block_size_frac: tuple = F((0.10, 0.20), "block side range as a fraction of robot.body_length")
+    block_height: tuple = F((0.01, 0.025), "block height range [m]")
+    grid_pitch: float = F(0.15, "distance between block centres [m]")
+    tiles: int = F(3, "copies of the block grid per side (odd); the ground repeats, so a robot that "
+                      "walks off the 400 blocks meets the same blocks again (the paper returns it to the centre)")
+    representation: str = F("boxes", "'boxes' (exact walls) or 'hfield' (rasterised height field)")
+    hfield_cell: float = F(0.01, "height-field cell [m] (representation 'hfield')")
+    mjx_collision: str = F("window", "MJX contacts with blocks: 'window' (each foot and belly sphere "
+                                     "against the block of its grid cell) or 'all' (every block, capped pairs)")
+    max_geom_pairs: int = F(24, "MJX 'all' collision: nearest block pairs kept per step")
+    max_contact_points: int = F(32, "MJX 'all' collision: deepest block contacts kept per step")
 
 
 @dataclasses.dataclass(frozen=True)
 class ControlConfig:
-    """How a chromosome's cycle of postures becomes joint targets."""
+    """Physics settings and how a chromosome's cycle of postures becomes joint targets."""
 
-    timestep: float = 0.005
-    solver_iterations: int = 1
-    ls_iterations: int = 4
-    posture_duration: float = 0.2  # s a posture is held / interpolated
-    interpolation: str = "linear"  # "linear" | "hold"
-    settle_time: float = 0.5  # s standing in the initial posture before walking
-    episode_time: float = 4.0  # s of walking that is scored
-    record_every: int = 10  # physics steps between recorded frames
-    max_speed: float = 0.35  # m/s, bound on walking speed; checks the rough area is large enough
+    timestep: float = F(0.005, "physics timestep [s]; one joint target per step")
+    solver_iterations: int = F(2, "Newton solver iterations per step (docs/design.md: 1 is chaotic)")
+    ls_iterations: int = F(6, "line-search iterations per solver iteration")
+    timing: str = F("posture", "'posture': every posture lasts posture_duration (the cycle grows with n); "
+                               "'cycle': the cycle lasts cycle_period whatever n")
+    posture_duration: float = F(0.2, "time to reach one posture [s] (timing 'posture')")
+    cycle_period: float = F(0.8, "time of one cycle of postures [s] (timing 'cycle')")
+    interpolation: str = F("linear", "'linear' (targets move linearly between postures) or 'hold'")
+    settle_time: float = F(0.5, "time standing in the initial posture before walking [s]")
+    episode_time: float = F(4.0, "walking time that is scored [s]")
+    record_every: int = F(10, "physics steps between recorded frames (and video frames)")
 
 
 @dataclasses.dataclass(frozen=True)
 class FitnessConfig:
-    """Eq. (2) weights (Table II) and the value given to failed rollouts."""
+    """Eq. (2) weights (Table II), robust evaluation and failure detection."""
 
-    eta_a: float = 1.0
-    eta_q: float = 1.0
-    eta_d: float = 2.0
-    worst: float = -2.0  # below any reachable f (f_a >= 0, f_q >= -1, f_d >= 0)
-    max_qvel: float = 200.0  # a rollout faster than this (any dof) has diverged
+    eta_a: float = F(1.0, "weight of f_a, the direction term (Eq. 2-3)")
+    eta_q: float = F(1.0, "weight of f_q, the heading term (Eq. 2)")
+    eta_d: float = F(2.0, "weight of f_d, the distance term [1/m] (Eq. 2)")
+    worst: float = F(-2.0, "fitness of a failed rollout, below any valid f (f >= -eta_q)")
+    samples: int = F(1, "rollouts per evaluation from perturbed starts (1: the paper's single rollout, unperturbed)")
+    aggregate: str = F("mean", "how samples combine: 'mean' or 'quantile'")
+    quantile: float = F(0.25, "the quantile of the samples used when aggregate is 'quantile'")
+    start_xy: float = F(0.01, "start position perturbation, uniform in +-start_xy [m] (samples > 1)")
+    start_yaw_deg: float = F(5.0, "start yaw perturbation, uniform in +-start_yaw_deg [deg] (samples > 1)")
+    start_cells: float = F(1.0, "rough ground: start cell perturbation, uniform in +-start_cells grid pitches")
+    max_qvel: float = F(200.0, "a joint or torso faster than this [rad/s, m/s] has diverged")
+    max_speed: float = F(0.0, "a rollout faster on average than this [m/s] counts as diverged (0: no cap; "
+                              "version 0.1 capped at 0.35, where the fastest real gaits are)")
+    launch_margin: float = F(0.12, "a torso higher than standing height + highest block + this [m] was launched")
+    launch_speed: float = F(2.5, "a torso rising or falling faster than this [m/s] was launched")
 
 
 @dataclasses.dataclass(frozen=True)
 class MGGConfig:
     """Minimal Generation Gap (Algorithm 1) and Table II operator rates."""
 
-    population: int = 20
-    offspring: int = 10
-    families: int = 1  # disjoint parent pairs per generation (1 = the paper)
-    min_postures: int = 3
-    max_postures: int = 6
-    padded_postures: int = 6
-    crossover_rate: float = 1.0
-    insertion_rate: float = 0.15
-    deletion_rate: float = 0.15
-    replacement_rate: float = 0.1
-    replacement: str = "exchange"  # "exchange" | "resample" (see genome.replacement)
-    insertion_sigma: float = 0.25  # std of the Gaussian blend weight around 0.5
-    roulette_eps: float = 1e-3
+    population: int = F(20, "individuals in the population (Table II)")
+    offspring: int = F(10, "children per family (Table II)")
+    families: int = F(1, "disjoint parent pairs per generation (1 = the paper's MGG)")
+    min_postures: int = F(3, "fewest postures in a chromosome (Table II)")
+    max_postures: int = F(6, "most postures in a chromosome (Table II)")
+    padded_postures: int = F(6, "rows of the padded chromosome array")
+    crossover_rate: float = F(1.0, "probability of one-point crossover per child")
+    insertion_rate: float = F(0.15, "probability of insertion mutation (Table II)")
+    deletion_rate: float = F(0.15, "probability of deletion mutation (Table II)")
+    replacement_rate: float = F(0.1, "probability of replacement mutation (Table II)")
+    replacement: str = F("exchange", "replacement: 'exchange' two postures or 'resample' one posture")
+    insertion_sigma: float = F(0.25, "std of the Gaussian blend weight of insertion, around 0.5")
+    angle_rate: float = F(0.0, "probability of the Gaussian angle mutation (not in the paper; 0 = off)")
+    angle_sigma_deg: float = F(5.0, "std of the angle mutation [deg]")
+    roulette: str = F("proportional", "survivor roulette: 'proportional' to f - roulette_floor (the paper) "
+                                      "or 'shifted' (f - min of the family's rest)")
+    roulette_floor: float = F(0.0, "roulette 'proportional': weights are max(f - floor, 0) + eps")
+    roulette_eps: float = F(1e-3, "added to every roulette weight")
 
 
 @dataclasses.dataclass(frozen=True)
 class TransferConfig:
     """Knowledge transfer (section III.B)."""
 
-    n_transfer: int = 10  # transferred individuals in the target's initial population
-    foot_noise: float = 0.005  # m, jitter on foot targets of repeated sources
-    path_samples: int = 12  # foot-path samples per cycle in the features
-    phase_tolerance_deg: float = 45.0  # legs within this phase form one group
+    n_transfer: int = F(10, "transferred individuals in the target's initial population")
+    knowledge: str = F("paths", "'paths': each leg's foot path (the source's foot positions at its postures) "
+                                "and phases; 'vectors': only motion vectors and phase classes (the paper's words); "
+                                "'harmonic': each leg's first harmonic (version 0.1)")
+    source: str = F("ga", "'ga': the best source gaits; 'tripod': the hand-made tripod as knowledge")
+    foot_noise: float = F(0.005, "jitter on the foot targets of repeated sources [m]")
+    path_samples: int = F(12, "foot-path samples per cycle in the features")
+    phase_tolerance_deg: float = F(45.0, "legs within this phase difference form one group [deg] (Table III)")
 
 
 @dataclasses.dataclass(frozen=True)
 class ExperimentConfig:
     """What the runner does; the preset sets these."""
 
-    seeds: int = 5
-    source_trials: int = 10
-    generations: int = 1000
-    target_generations: int = 1000
-    block: int = 50  # generations per compiled block (progress, metrics, checkpoints)
-    checkpoint_every: int = 100  # generations; rounded up to whole blocks
-    keep_checkpoints: int = 3
-    backend: str = "auto"  # "auto" | "mjx" | "native"
-    terrain_seed: int = 0
-    generalisation_terrains: int = 5
-    threshold_frac: float = 0.9  # of the scratch runs' mean final best
-    video: bool = True
-    native_threads: int = 0  # 0: os.cpu_count()
+    seeds: int = F(5, "independent seeds (paired: transfer and scratch share a seed's random population)")
+    source_trials: int = F(10, "source-task runs per seed; each seed's best gaits are transferred")
+    generations: int = F(1000, "source-task generations")
+    target_generations: int = F(1000, "target-task generations")
+    block: int = F(50, "generations per compiled block (metrics rows, checkpoints)")
+    checkpoint_every: int = F(100, "generations between checkpoints (rounded up to whole blocks)")
+    keep_checkpoints: int = F(3, "checkpoints kept")
+    backend: str = F("auto", "'auto' (MJX on a GPU, native MuJoCo otherwise), 'mjx' or 'native'")
+    terrain_seed: int = F(0, "seed of the target task's rough terrain")
+    generalisation_terrains: int = F(5, "unseen rough terrains the best target gaits are tested on")
+    threshold_frac: float = F(0.9, "time to threshold: fraction of the scratch runs' mean final best (shifted by worst)")
+    fidelity: bool = F(True, "re-evaluate the best gaits: other backend, converged solver, fresh starts, unseen terrains")
+    fidelity_starts: int = F(8, "fresh perturbed starts per best gait in the fidelity check")
+    video: bool = F(True, "render MP4 videos of the best source and target gaits")
+    native_threads: int = F(0, "threads of the native simulator (0: all cores)")
 
 
 @dataclasses.dataclass(frozen=True)
@@ -146,6 +180,7 @@ class Config:
     # Derived quantities used across modules -------------------------------
     @property
     def steps_per_posture(self) -> int:
+        """Physics steps per posture with timing 'posture' (see :func:`genome.posture_steps` for 'cycle')."""
         return max(1, round(self.control.posture_duration / self.control.timestep))
 
     @property
@@ -224,6 +259,12 @@ def field_types() -> dict[str, type]:
     return out
 
 
+def field_help() -> dict[str, str]:
+    """``{"section.field": one-line meaning with unit}`` for every field (used by ``--help``)."""
+    return {f"{name}.{f.name}": f.metadata.get("help", "")
+            for name, cls in _SECTION_CLASSES.items() for f in dataclasses.fields(cls)}
+
+
 def _check(ok: bool, field: str, value: Any, allowed: str) -> None:
     if not ok:
         raise ConfigError(f"{field}={value!r} is not allowed: {allowed}")
@@ -258,7 +299,7 @@ def validate(c: Config) -> Config:
 
     r, t, k, fz, g, tr, e = c.robot, c.terrain, c.control, c.fitness, c.mgg, c.transfer, c.experiment
     for key in ("body_length", "body_width", "body_height", "body_mass", "leg_spacing", "l1", "l2", "l3",
-                "segment_mass", "foot_radius", "kp", "max_torque", "friction"):
+                "segment_mass", "foot_mass", "foot_radius", "kp", "max_torque", "friction"):
         v = getattr(r, key)
         _check(v > 0, f"robot.{key}", v, "> 0")
     for key in ("joint_damping", "armature"):
@@ -269,6 +310,8 @@ def validate(c: Config) -> Config:
            "robot.joint_range_deg", r.joint_range_deg, "3 pairs (low < high), degrees")
     _check(len(r.initial_deg) == 3 and all(lo <= a <= hi for a, (lo, hi) in zip(r.initial_deg, r.joint_range_deg)),
            "robot.initial_deg", r.initial_deg, "3 angles inside robot.joint_range_deg")
+    _check(len(r.contact_solref) == 2 and r.contact_solref[0] > 0 and r.contact_solref[1] > 0,
+           "robot.contact_solref", r.contact_solref, "[time constant > 0 s, damping ratio > 0]")
 
     _check(1 <= t.blocks_per_side <= 60, "terrain.blocks_per_side", t.blocks_per_side, "1..60")
     lo, hi = (t.block_size_frac + (None, None))[:2]
@@ -278,31 +321,46 @@ def validate(c: Config) -> Config:
            "terrain.block_height", t.block_height, "[lo, hi] with 0 < lo <= hi <= 0.2 m")
     _check(t.grid_pitch >= hi * r.body_length * math.sqrt(2), "terrain.grid_pitch", t.grid_pitch,
            f">= {hi * r.body_length * math.sqrt(2):.4f} m (largest block diagonal), so blocks never overlap")
+    _check(t.tiles >= 1 and t.tiles % 2 == 1, "terrain.tiles", t.tiles, "an odd number >= 1")
     _check(t.representation in ("boxes", "hfield"), "terrain.representation", t.representation, "'boxes' or 'hfield'")
     _check(0.002 <= t.hfield_cell <= 0.05, "terrain.hfield_cell", t.hfield_cell, "0.002..0.05 m")
+    _check(t.mjx_collision in ("window", "all"), "terrain.mjx_collision", t.mjx_collision, "'window' or 'all'")
+    if t.mjx_collision == "window" and t.representation == "boxes":
+        reach = hi * r.body_length / math.sqrt(2) + max(r.foot_radius, r.body_height / 2)
+        _check(t.grid_pitch > 2 * reach, "terrain.grid_pitch", t.grid_pitch,
+               f"> {2 * reach:.4f} m with terrain.mjx_collision='window' (a foot or belly sphere can then touch "
+               "only the block of its own grid cell); use terrain.mjx_collision='all' for denser grids")
     _check(t.max_geom_pairs >= 6, "terrain.max_geom_pairs", t.max_geom_pairs, ">= 6 (one per foot)")
     _check(t.max_contact_points >= 6, "terrain.max_contact_points", t.max_contact_points, ">= 6")
 
     _check(1e-4 <= k.timestep <= 0.02, "control.timestep", k.timestep, "1e-4..0.02 s")
     _check(1 <= k.solver_iterations <= 100, "control.solver_iterations", k.solver_iterations, "1..100")
     _check(1 <= k.ls_iterations <= 100, "control.ls_iterations", k.ls_iterations, "1..100")
+    _check(k.timing in ("posture", "cycle"), "control.timing", k.timing, "'posture' or 'cycle'")
     _check(k.posture_duration >= k.timestep, "control.posture_duration", k.posture_duration,
            f">= control.timestep ({k.timestep})")
+    _check(k.cycle_period >= g.max_postures * k.timestep, "control.cycle_period", k.cycle_period,
+           f">= mgg.max_postures * control.timestep ({g.max_postures * k.timestep})")
     _check(k.interpolation in ("linear", "hold"), "control.interpolation", k.interpolation, "'linear' or 'hold'")
     _check(k.settle_time >= 0, "control.settle_time", k.settle_time, ">= 0")
     _check(k.episode_time >= k.timestep * k.record_every, "control.episode_time", k.episode_time,
            ">= one recorded frame")
     _check(1 <= k.record_every <= 1000, "control.record_every", k.record_every, "1..1000")
-    _check(k.max_speed > 0, "control.max_speed", k.max_speed, "> 0")
-    half_area = (t.blocks_per_side / 2) * t.grid_pitch
-    _check(k.max_speed * k.episode_time <= half_area, "control.episode_time", k.episode_time,
-           f"<= {half_area / k.max_speed:.2f} s: at control.max_speed={k.max_speed} m/s the robot must not "
-           f"reach the edge of the rough area ({half_area:.2f} m from the centre)")
 
     for key in ("eta_a", "eta_q", "eta_d"):
         _check(getattr(fz, key) >= 0, f"fitness.{key}", getattr(fz, key), ">= 0")
     _check(fz.worst < -fz.eta_q, "fitness.worst", fz.worst, f"< -fitness.eta_q = {-fz.eta_q} (below any valid f)")
+    _check(1 <= fz.samples <= 256, "fitness.samples", fz.samples, "1..256")
+    _check(fz.aggregate in ("mean", "quantile"), "fitness.aggregate", fz.aggregate, "'mean' or 'quantile'")
+    _check(0.0 <= fz.quantile <= 1.0, "fitness.quantile", fz.quantile, "[0, 1]")
+    _check(0.0 <= fz.start_xy <= 0.2, "fitness.start_xy", fz.start_xy, "0..0.2 m")
+    _check(0.0 <= fz.start_yaw_deg <= 180.0, "fitness.start_yaw_deg", fz.start_yaw_deg, "0..180 deg")
+    _check(0.0 <= fz.start_cells <= t.blocks_per_side / 2, "fitness.start_cells", fz.start_cells,
+           f"0..terrain.blocks_per_side / 2 ({t.blocks_per_side / 2})")
     _check(fz.max_qvel > 0, "fitness.max_qvel", fz.max_qvel, "> 0")
+    _check(fz.max_speed >= 0, "fitness.max_speed", fz.max_speed, ">= 0 m/s (0: no cap)")
+    _check(fz.launch_margin > 0, "fitness.launch_margin", fz.launch_margin, "> 0 m")
+    _check(fz.launch_speed > 0, "fitness.launch_speed", fz.launch_speed, "> 0 m/s")
 
     _check(g.population >= 2, "mgg.population", g.population, ">= 2")
     _check(g.offspring >= 1, "mgg.offspring", g.offspring, ">= 1")
@@ -311,14 +369,19 @@ def validate(c: Config) -> Config:
     _check(1 <= g.min_postures <= g.max_postures <= g.padded_postures, "mgg.min_postures/max_postures",
            (g.min_postures, g.max_postures), f"1 <= min_postures <= max_postures <= padded_postures ({g.padded_postures})")
     _check(2 <= g.padded_postures <= 16, "mgg.padded_postures", g.padded_postures, "2..16")
-    for key in ("crossover_rate", "insertion_rate", "deletion_rate", "replacement_rate"):
+    for key in ("crossover_rate", "insertion_rate", "deletion_rate", "replacement_rate", "angle_rate"):
         v = getattr(g, key)
         _check(0.0 <= v <= 1.0, f"mgg.{key}", v, "a rate in [0, 1]")
     _check(g.replacement in ("exchange", "resample"), "mgg.replacement", g.replacement, "'exchange' or 'resample'")
     _check(g.insertion_sigma >= 0, "mgg.insertion_sigma", g.insertion_sigma, ">= 0")
+    _check(g.angle_sigma_deg >= 0, "mgg.angle_sigma_deg", g.angle_sigma_deg, ">= 0 deg")
+    _check(g.roulette in ("proportional", "shifted"), "mgg.roulette", g.roulette, "'proportional' or 'shifted'")
     _check(g.roulette_eps > 0, "mgg.roulette_eps", g.roulette_eps, "> 0")
 
     _check(0 <= tr.n_transfer <= g.population, "transfer.n_transfer", tr.n_transfer, f"0..mgg.population ({g.population})")
+    _check(tr.knowledge in ("paths", "vectors", "harmonic"), "transfer.knowledge", tr.knowledge,
+           "'paths', 'vectors' or 'harmonic'")
+    _check(tr.source in ("ga", "tripod"), "transfer.source", tr.source, "'ga' or 'tripod'")
     _check(tr.foot_noise >= 0, "transfer.foot_noise", tr.foot_noise, ">= 0")
     _check(4 <= tr.path_samples <= 256, "transfer.path_samples", tr.path_samples, "4..256")
     _check(0 < tr.phase_tolerance_deg <= 180, "transfer.phase_tolerance_deg", tr.phase_tolerance_deg, "(0, 180]")
@@ -334,6 +397,7 @@ def validate(c: Config) -> Config:
     _check(e.terrain_seed >= 0, "experiment.terrain_seed", e.terrain_seed, ">= 0")
     _check(e.generalisation_terrains >= 0, "experiment.generalisation_terrains", e.generalisation_terrains, ">= 0")
     _check(0 < e.threshold_frac <= 1, "experiment.threshold_frac", e.threshold_frac, "(0, 1]")
+    _check(1 <= e.fidelity_starts <= 256, "experiment.fidelity_starts", e.fidelity_starts, "1..256")
     _check(e.native_threads >= 0, "experiment.native_threads", e.native_threads, ">= 0")
     return c
 

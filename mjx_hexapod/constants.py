@@ -24,6 +24,11 @@ LEG_NAMES = tuple(f"leg{i + 1}" for i in range(N_LEGS))
 JOINT_NAMES = tuple(f"leg{i + 1}_j{j + 1}" for i in range(N_LEGS) for j in range(JOINTS_PER_LEG))
 FOOT_SITES = tuple(f"foot{i + 1}" for i in range(N_LEGS))
 FOOT_GEOMS = tuple(f"foot{i + 1}_geom" for i in range(N_LEGS))
+BELLY_GEOMS = tuple(f"belly{j}" for j in range(5))
+# Everything that touches the ground: feet and belly spheres (nothing else collides).
+COLLIDERS = FOOT_GEOMS + BELLY_GEOMS
+# MJX 'window' terrain: proxy box k follows collider k (see terrain.window_blocks).
+PROXY_GEOMS = tuple(f"proxy{k}" for k in range(len(COLLIDERS)))
 TORSO = "torso"
 TRACK_CAMERA = "track"
 

@@ -78,11 +78,11 @@ def load_run(path) -> RunView:
 
 def small_run(out=None, preset: str = "smoke", backend: str = "native", **overrides) -> RunView:
     """Make a small complete run (source, transfer, target) and return its view."""
-    from mjx_hexapod import cli, runner
+    from mjx_hexapod import cli, pipeline
 
     cfg = override(cli.preset_config(preset), overrides)
     out = Path(out) if out is not None else Path(tempfile.mkdtemp(prefix="mjx_hexapod_")) / "run"
-    runner.Run.create(out, cfg, backend, progress=False, log=lambda *a: None).execute(handle_sigint=False)
+    pipeline.Experiment.create(out, cfg, backend, progress=False, log=lambda *a: None).execute(handle_sigint=False)
     return load_run(out)
 
 

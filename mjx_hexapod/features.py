@@ -16,8 +16,13 @@ the phase between legs". From a chromosome:
   phases lie within ``transfer.phase_tolerance_deg`` share a group, numbered
   in leg order (Table III). For a tripod gait, legs 1-4-5 against 2-3-6.
 
-``gait_features`` packs one gait into a fixed vector of ``F = 55`` numbers:
-``[n, mean[6,3], Re c[6,3], Im c[6,3]]`` (see :mod:`mjx_hexapod.transfer`).
+* ``vertices``: the foot positions the gait's postures command, ``[P, 6, 3]``
+  (padded rows repeat the first posture): the corners of each foot path.
+
+``gait_features`` packs one gait into a fixed vector of
+``F = 1 + 3 * 18 + P * 18`` numbers (163 for P = 6):
+``[n, mean[6,3], Re c[6,3], Im c[6,3], vertices[P,6,3]]`` (see
+:mod:`mjx_hexapod.transfer`).
 """
 
 from __future__ import annotations
@@ -31,7 +36,12 @@ from mjx_hexapod.config import DEFAULT, Config
 from mjx_hexapod.genome import Chromosome
 from mjx_hexapod.kinematics import forward_kinematics
 
-N_FEATURES = 1 + 3 * constants.N_LEGS * 3
+N_HARMONIC = 1 + 3 * constants.N_LEGS * 3
+
+
+def n_features(config: Config = DEFAULT) -> int:
+    """Length of a feature vector: the harmonic part plus the path vertices."""
+    return N_HARMONIC + config.mgg.padded_postures * constants.N_LEGS * 3
 
 
 def cycle_angles(chromosome: Chromosome, samples: int, config: Config = DEFAULT):
@@ -106,29 +116,42 @@ def phase_groups(phases, tolerance_deg: float = 45.0) -> np.ndarray:
     return groups
 
 
+def vertices(chromosome: Chromosome, config: Config = DEFAULT):
+    """Foot positions (body frame) commanded by each posture of the cycle, ``[P, 6, 3]``.
+
+    Rows past the cycle's length repeat posture 0 (they are never read).
+    """
+    p = chromosome.postures
+    rows = jnp.arange(p.shape[0])
+    p = jnp.where((rows < chromosome.length)[:, None], p, p[0])
+    return forward_kinematics(p, config)
+
+
 def gait_features(chromosome: Chromosome, config: Config = DEFAULT):
-    """One gait's knowledge as a fixed vector ``[F=55]``: ``[n, mean, Re c, Im c]``."""
+    """One gait's knowledge as a fixed vector ``[F]``: ``[n, mean, Re c, Im c, vertices]``."""
     mean, c = harmonics(foot_paths(chromosome, config))
     return jnp.concatenate([
         jnp.asarray(chromosome.length, jnp.float32)[None],
         mean.reshape(-1),
         jnp.real(c).reshape(-1),
         jnp.imag(c).reshape(-1),
+        vertices(chromosome, config).reshape(-1),
     ]).astype(jnp.float32)
 
 
 def unpack(features):
-    """``(n, mean[6,3], c[6,3] complex)`` from a feature vector ``[..., F]``."""
+    """``(n, mean[6,3], c[6,3] complex, vertices[P,6,3])`` from a feature vector ``[..., F]``."""
     n = jnp.round(features[..., 0]).astype(jnp.int32)
     k = constants.N_LEGS * 3
     shape = features.shape[:-1] + (constants.N_LEGS, 3)
     mean = features[..., 1:1 + k].reshape(shape)
     c = (features[..., 1 + k:1 + 2 * k] + 1j * features[..., 1 + 2 * k:1 + 3 * k]).reshape(shape)
-    return n, mean, c
+    verts = features[..., N_HARMONIC:].reshape(features.shape[:-1] + (-1, constants.N_LEGS, 3))
+    return n, mean, c, verts
 
 
 def batch_features(chromosomes: Chromosome, config: Config = DEFAULT):
     """:func:`gait_features` over any batch shape, ``[..., F]``."""
     flat = chromosomes.reshape(-1)
     out = jax.vmap(lambda c: gait_features(c, config))(flat)
-    return out.reshape(chromosomes.batch_shape + (N_FEATURES,))
+    return out.reshape(chromosomes.batch_shape + (n_features(config),))

@@ -83,17 +83,32 @@ def random_population(key, n: int, config: Config = DEFAULT) -> Chromosome:
     return jax.vmap(lambda k: random_chromosome(k, config))(jax.random.split(key, n))
 
 
+def posture_steps(length, config: Config = DEFAULT):
+    """Physics steps per posture of a chromosome of ``length`` postures (int, traced if ``length`` is).
+
+    ``control.timing="posture"``: ``posture_duration / timestep`` whatever the
+    length (the paper's reading: a 3-posture cycle is half as long as a
+    6-posture one). ``"cycle"``: ``cycle_period / (length * timestep)``, so
+    every cycle lasts the same time.
+    """
+    k = config.control
+    if k.timing == "posture":
+        return jnp.asarray(config.steps_per_posture, jnp.int32)
+    per = jnp.round(k.cycle_period / (k.timestep * jnp.asarray(length, jnp.float32)))
+    return jnp.maximum(per, 1).astype(jnp.int32)
+
+
 def joint_targets(chromosome: Chromosome, step, config: Config = DEFAULT):
     """Joint targets ``[18]`` of one chromosome at physics step ``step`` (int).
 
     The robot stands in the Table I initial posture for ``settle_time``; then
-    segment ``k`` (``posture_duration`` long) moves the target from posture
+    segment ``k`` (:func:`posture_steps` long) moves the target from posture
     ``k-1`` to posture ``k`` (indices modulo n; segment 0 starts from the
     initial posture), linearly (``interpolation="linear"``) or by holding
     posture ``k`` (``"hold"``). The cycle repeats until the episode ends.
     """
     init = jnp.asarray(kinematics.initial_posture(config), jnp.float32)
-    sp = config.steps_per_posture
+    sp = posture_steps(chromosome.length, config)
     walk = step - config.settle_steps
     seg = jnp.maximum(walk, 0) // sp
     frac = (jnp.maximum(walk, 0) % sp + 1) / sp

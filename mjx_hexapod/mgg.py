@@ -1,186 +1,212 @@
-"""Minimal Generation Gap (paper Algorithm 1, Fig. 6) as pure JAX functions.
+"""Minimal Generation Gap (paper Algorithm 1, Fig. 6) as an evosax-style strategy.
 
-One generation of one run, with ``K = mgg.families`` disjoint parent pairs
-(``K = 1`` is the paper's algorithm exactly):
+The strategy knows nothing of robots: a genome is any pytree whose leaves
+have a leading population axis, fitness is a plain array (maximised; a
+caller gives failed evaluations a low value), and the variation operator is
+a function ``variation(key, a, b, params) -> child`` of two parents.
+
+One generation with ``K = num_families`` disjoint parent pairs (``K = 1`` is
+the paper's algorithm exactly):
 
 1. ``ask``: draw ``2K`` distinct individuals at random (without replacement)
-   and pair them; each pair makes ``mgg.offspring`` children by crossover and
-   mutation (:mod:`mjx_hexapod.operators`).
-2. the caller evaluates the children (parents are never re-evaluated);
-3. ``tell``: each family is its children plus both parents; the best of the
-   family and one more drawn by fitness-weighted roulette from the rest
-   replace the two parents.
+   and pair them; each pair makes ``num_offspring`` children with
+   ``variation``. ``x`` is the ``K * num_offspring`` children, family-major.
+2. the caller evaluates ``x`` (parents are never re-evaluated);
+3. ``tell``: each family is its children plus both parents; the family's
+   best and one more member drawn by roulette from the rest replace the two
+   parents in the population.
 
-Roulette weights are ``f - min(f_rest) + roulette_eps`` over the rest of the
-family, so negative fitness (and the worst value of failed rollouts) works.
+Roulette (``roulette=``):
 
-Every run carries its own key; generation ``t`` uses
-``fold_in(key, t)``, so a block under ``lax.scan``, the same generations
-stepped one by one, and a run resumed from a checkpoint draw the same numbers.
-Many independent runs advance together: every function here is for one run
-and :func:`run_block` ``vmap``s it over a leading runs axis, evaluating all
-runs' children in one batched call.
+* ``"proportional"`` (the paper: "roulette-wheel selection with the weight
+  of fitness"): weights ``max(f - floor, 0) + eps`` with a fixed
+  ``params.roulette_floor`` below every valid fitness, so weights are
+  proportional to fitness measured from that floor;
+* ``"shifted"``: weights ``f - min(rest) + eps``: the weakest member of the
+  rest gets almost nothing, which is more elitist than the paper.
+
+Static sizes (population, offspring, families, roulette kind) go to the
+constructor; everything a sweep may change (rates, floor, eps) lives in the
+params pytree and is traced, so changing it does not recompile.
+
+Usage::
+
+    strategy = MGG(population_size=20, num_offspring=10, num_families=1, variation=variation)
+    params = strategy.default_params
+    state = strategy.init(key, population, fitness, params)
+    x, state = strategy.ask(key, state, params)           # x: [K * C, ...]
+    state, metrics = strategy.tell(key, x, fitness, state, params)
 """
 
 from __future__ import annotations
 
 import dataclasses
-from typing import Callable
+from typing import Any, Callable
 
 import jax
 import jax.numpy as jnp
 
-from mjx_hexapod.config import DEFAULT, Config
-from mjx_hexapod.fitness import Fitness
-from mjx_hexapod.genome import Chromosome, random_population
-from mjx_hexapod.operators import canonical, make_offspring
+Variation = Callable[[jax.Array, Any, Any, Any], Any]
+ROULETTES = ("proportional", "shifted")
 
-Evaluator = Callable[[Chromosome], Fitness]
+
+@jax.tree_util.register_dataclass
+@dataclasses.dataclass(frozen=True)
+class MGGParams:
+    """Traced hyperparameters. ``variation`` holds the variation operator's own params."""
+
+    roulette_floor: jax.Array
+    roulette_eps: jax.Array
+    variation: Any
 
 
 @jax.tree_util.register_dataclass
 @dataclasses.dataclass(frozen=True)
 class MGGState:
-    """One run's population. ``population[P]``, ``fitness[P]``; scalars otherwise.
+    """One run's population ``[P, ...]`` and fitness ``[P]``; ``pairs [K, 2]`` from the last ask.
 
-    ``evaluations`` counts rollouts, the initial population's included.
-    ``failed`` counts offspring whose rollout diverged or fell.
+    ``evaluations`` counts evaluated individuals, the initial population's included.
     """
 
-    population: Chromosome
+    population: Any
     fitness: jax.Array
-    key: jax.Array
+    pairs: jax.Array
     generation: jax.Array
     evaluations: jax.Array
-    failed: jax.Array
 
 
 @jax.tree_util.register_dataclass
 @dataclasses.dataclass(frozen=True)
-class GenerationStats:
-    """Per-generation summary of one run (the paper's Fig. 10 and 11)."""
+class MGGMetrics:
+    """After a generation: the population's best and mean fitness, evaluations so far."""
 
-    best: jax.Array
-    mean: jax.Array
-    posture_counts: jax.Array  # [max_postures - min_postures + 1]
+    best_fitness: jax.Array
+    mean_fitness: jax.Array
+    generation: jax.Array
     evaluations: jax.Array
-    failed: jax.Array
 
 
-def posture_counts(population: Chromosome, config: Config = DEFAULT) -> jax.Array:
-    g = config.mgg
-    sizes = jnp.arange(g.min_postures, g.max_postures + 1)
-    return jnp.sum(population.length[..., None, :] == sizes[:, None], -1).astype(jnp.int32)
+def _take(tree, idx):
+    return jax.tree.map(lambda x: x[idx], tree)
 
 
-def stats(state: MGGState, config: Config = DEFAULT) -> GenerationStats:
-    return GenerationStats(
-        best=jnp.max(state.fitness, -1),
-        mean=jnp.mean(state.fitness, -1),
-        posture_counts=posture_counts(state.population, config),
-        evaluations=state.evaluations,
-        failed=state.failed,
-    )
+class MGG:
+    """Minimal Generation Gap over any pytree genome (see the module docstring)."""
+
+    def __init__(self, population_size: int = 20, num_offspring: int = 10, num_families: int = 1,
+                 variation: Variation | None = None, roulette: str = "proportional",
+                 roulette_floor: float = 0.0, roulette_eps: float = 1e-3):
+        if population_size < 2:
+            raise ValueError(f"population_size={population_size} is not allowed: >= 2")
+        if num_offspring < 1:
+            raise ValueError(f"num_offspring={num_offspring} is not allowed: >= 1")
+        if not 1 <= num_families <= population_size // 2:
+            raise ValueError(f"num_families={num_families} is not allowed: 1..population_size/2 = "
+                             f"1..{population_size // 2}")
+        if roulette not in ROULETTES:
+            raise ValueError(f"roulette={roulette!r} is not allowed: one of {ROULETTES}")
+        if variation is None:
+            raise ValueError("variation is required: a function (key, a, b, params) -> child")
+        self.population_size = population_size
+        self.num_offspring = num_offspring
+        self.num_families = num_families
+        self.variation = variation
+        self.roulette = roulette
+        self._floor = roulette_floor
+        self._eps = roulette_eps
+
+    @property
+    def num_children(self) -> int:
+        return self.num_families * self.num_offspring
+
+    @property
+    def default_params(self) -> MGGParams:
+        return MGGParams(roulette_floor=jnp.float32(self._floor), roulette_eps=jnp.float32(self._eps),
+                         variation=getattr(self.variation, "default_params", None))
+
+    # ------------------------------------------------------------------ API
+    def init(self, key, population, fitness, params: MGGParams | None = None) -> MGGState:
+        """State from an evaluated initial population (generation 0). ``key`` is unused (API symmetry)."""
+        del key, params
+        n = jax.tree.leaves(population)[0].shape[0]
+        if n != self.population_size:
+            raise ValueError(f"population has {n} individuals, the strategy was built for {self.population_size}")
+        return MGGState(population=population, fitness=jnp.asarray(fitness, jnp.float32),
+                        pairs=jnp.zeros((self.num_families, 2), jnp.int32),
+                        generation=jnp.zeros((), jnp.int32), evaluations=jnp.asarray(n, jnp.int32))
+
+    def ask(self, key, state: MGGState, params: MGGParams):
+        """Children ``x`` (leading axis ``K * num_offspring``, family-major) and the state with the pairs."""
+        k_perm, k_child = jax.random.split(key)
+        perm = jax.random.permutation(k_perm, self.population_size)
+        pairs = perm[: 2 * self.num_families].reshape(self.num_families, 2).astype(jnp.int32)
+        keys = jax.random.split(k_child, self.num_children).reshape(self.num_families, self.num_offspring)
+
+        def family(pair, fkeys):
+            first, second = _take(state.population, pair[0]), _take(state.population, pair[1])
+            return jax.vmap(lambda k: self.variation(k, first, second, params.variation))(fkeys)
+
+        kids = jax.vmap(family)(pairs, keys)  # leaves [K, C, ...]
+        x = jax.tree.map(lambda a: a.reshape((self.num_children,) + a.shape[2:]), kids)
+        return x, dataclasses.replace(state, pairs=pairs)
+
+    def roulette_weights(self, fit, rest, params: MGGParams):
+        """Unnormalised roulette weights over a family's members (``rest``: eligible members)."""
+        if self.roulette == "shifted":
+            low = jnp.min(jnp.where(rest, fit, jnp.inf))
+            w = fit - low + params.roulette_eps
+        else:
+            w = jnp.maximum(fit - params.roulette_floor, 0.0) + params.roulette_eps
+        return jnp.where(rest, w, 0.0)
+
+    def tell(self, key, x, fitness, state: MGGState, params: MGGParams):
+        """Survivor selection: each family's best plus one roulette draw from the rest replace its parents."""
+        fam = self.num_families
+        kids = jax.tree.map(lambda a: a.reshape((fam, self.num_offspring) + a.shape[1:]), x)
+        kid_fit = jnp.asarray(fitness, jnp.float32).reshape(fam, self.num_offspring)
+        keys = jax.random.split(key, fam)
+
+        def select(pair, members_kids, fit_kids, k):
+            parents = _take(state.population, pair)
+            members = jax.tree.map(lambda a, b: jnp.concatenate([a, b], 0), members_kids, parents)
+            fit = jnp.concatenate([fit_kids, state.fitness[pair]], 0)  # [C + 2]
+            best = jnp.argmax(fit)
+            rest = jnp.arange(fit.shape[0]) != best
+            w = self.roulette_weights(fit, rest, params)
+            roulette = jax.random.categorical(k, jnp.where(rest, jnp.log(w), -jnp.inf))
+            chosen = jnp.stack([best, roulette])
+            return _take(members, chosen), fit[chosen]
+
+        survivors, surv_fit = jax.vmap(select)(state.pairs, kids, kid_fit, keys)
+        idx = state.pairs.reshape(-1)
+        population = jax.tree.map(lambda p, s: p.at[idx].set(s.reshape((-1,) + s.shape[2:])),
+                                  state.population, survivors)
+        fit = state.fitness.at[idx].set(surv_fit.reshape(-1))
+        state = dataclasses.replace(state, population=population, fitness=fit, generation=state.generation + 1,
+                                    evaluations=state.evaluations + self.num_children)
+        return state, MGGMetrics(best_fitness=jnp.max(fit), mean_fitness=jnp.mean(fit),
+                                 generation=state.generation, evaluations=state.evaluations)
 
 
-def init_population(key, config: Config = DEFAULT) -> Chromosome:
-    """Random initial population (n uniform in 3..6, angles uniform in Table I), canonical form."""
-    pop = random_population(key, config.mgg.population, config)
-    return jax.vmap(lambda c: canonical(c, config))(pop)
+def gaussian_variation(sigma: float = 0.1, crossover: bool = True) -> Variation:
+    """A variation for real vectors: uniform crossover of the parents, then Gaussian noise.
 
-
-def init(key, population: Chromosome, fitness: jax.Array) -> MGGState:
-    """A run's state from an evaluated initial population (generation 0)."""
-    n = population.length.shape[-1]
-    return MGGState(
-        population=population,
-        fitness=jnp.asarray(fitness, jnp.float32),
-        key=key,
-        generation=jnp.zeros((), jnp.int32),
-        evaluations=jnp.asarray(n, jnp.int32),
-        failed=jnp.zeros((), jnp.int32),
-    )
-
-
-def ask(state: MGGState, config: Config = DEFAULT) -> tuple[jax.Array, Chromosome]:
-    """Parents ``[K, 2]`` (indices) and their offspring ``Chromosome[K, C]`` for this generation."""
-    g = config.mgg
-    key = jax.random.fold_in(state.key, state.generation)
-    k_perm, k_child = jax.random.split(key)
-    perm = jax.random.permutation(k_perm, g.population)
-    pairs = perm[: 2 * g.families].reshape(g.families, 2)
-    keys = jax.random.split(k_child, g.families * g.offspring).reshape(g.families, g.offspring)
-
-    def family(pair, fkeys):
-        first, second = state.population[pair[0]], state.population[pair[1]]
-        return jax.vmap(lambda k: make_offspring(k, first, second, config))(fkeys)
-
-    return pairs, jax.vmap(family)(pairs, keys)
-
-
-def tell(state: MGGState, pairs: jax.Array, offspring: Chromosome, fitness: Fitness, config: Config = DEFAULT) -> MGGState:
-    """Survivor selection: family best + roulette from the rest replace the parents."""
-    g = config.mgg
-    key = jax.random.fold_in(jax.random.fold_in(state.key, state.generation), 1)
-    keys = jax.random.split(key, g.families)
-    child_fit = jnp.asarray(fitness.total, jnp.float32)  # [K, C]
-
-    def select(pair, kids: Chromosome, kid_fit, k):
-        parents = state.population[pair]  # Chromosome[2]
-        members = jax.tree.map(lambda a, b: jnp.concatenate([a, b], 0), kids, parents)
-        fit = jnp.concatenate([kid_fit, state.fitness[pair]], 0)  # [C + 2]
-        best = jnp.argmax(fit)
-        rest = jnp.arange(fit.shape[0]) != best
-        low = jnp.min(jnp.where(rest, fit, jnp.inf))
-        weights = jnp.where(rest, fit - low + g.roulette_eps, 0.0)
-        roulette = jax.random.categorical(k, jnp.where(rest, jnp.log(weights), -jnp.inf))
-        chosen = jnp.stack([best, roulette])
-        return members[chosen], fit[chosen]
-
-    survivors, surv_fit = jax.vmap(select)(pairs, offspring, child_fit, keys)
-    idx = pairs.reshape(-1)
-    population = jax.tree.map(lambda p, s: p.at[idx].set(s.reshape((-1,) + s.shape[2:])), state.population, survivors)
-    n_failed = jnp.sum(fitness.failed).astype(jnp.int32)
-    return dataclasses.replace(
-        state,
-        population=population,
-        fitness=state.fitness.at[idx].set(surv_fit.reshape(-1)),
-        generation=state.generation + 1,
-        evaluations=state.evaluations + g.families * g.offspring,
-        failed=state.failed + n_failed,
-    )
-
-
-def generation(states: MGGState, evaluator: Evaluator, config: Config = DEFAULT) -> MGGState:
-    """Advance a batch of runs (leading axis R) by one generation; children evaluated in one call."""
-    pairs, offspring = jax.vmap(lambda s: ask(s, config))(states)
-    shape = offspring.batch_shape  # [R, K, C]
-    fit = evaluator(offspring.reshape(-1))
-    fit = jax.tree.map(lambda x: x.reshape(shape), fit)
-    return jax.vmap(lambda s, p, o, f: tell(s, p, o, f, config))(states, pairs, offspring, fit)
-
-
-def run_block(states: MGGState, evaluator: Evaluator, n_generations: int, config: Config = DEFAULT):
-    """``n_generations`` generations of every run as one ``lax.scan``.
-
-    Returns ``(states, GenerationStats[n_generations, R])``: the stats after
-    each generation.
+    ``default_params`` holds ``sigma`` (traced). For toy problems and tests.
     """
 
-    def body(s, _):
-        s = generation(s, evaluator, config)
-        return s, jax.vmap(lambda x: stats(x, config))(s)
+    def variation(key, a, b, params):
+        k_mask, k_noise = jax.random.split(key)
+        leaves_a, tree = jax.tree.flatten(a)
+        leaves_b = jax.tree.leaves(b)
+        out = []
+        for i, (la, lb) in enumerate(zip(leaves_a, leaves_b)):
+            km, kn = jax.random.fold_in(k_mask, i), jax.random.fold_in(k_noise, i)
+            child = jnp.where(jax.random.bernoulli(km, 0.5, la.shape), la, lb) if crossover else la
+            out.append(child + params["sigma"] * jax.random.normal(kn, la.shape, la.dtype))
+        return jax.tree.unflatten(tree, out)
 
-    return jax.lax.scan(body, states, None, length=n_generations)
+    variation.default_params = {"sigma": jnp.float32(sigma)}
+    return variation
 
 
-def init_runs(keys, evaluator: Evaluator, config: Config = DEFAULT, population: Chromosome | None = None) -> MGGState:
-    """Initial states of R runs from keys ``[R]``: random populations (or ``population[R, P]``), evaluated."""
-    r = keys.shape[0]
-    k_pop, k_run = jax.vmap(lambda k: tuple(jax.random.split(k)))(keys)
-    if population is None:
-        population = jax.vmap(lambda k: init_population(k, config))(k_pop)
-    fit = evaluator(population.reshape(-1))
-    total = fit.total.reshape(r, -1)
-    states = jax.vmap(init)(k_run, population, total)
-    return dataclasses.replace(states, failed=jnp.sum(fit.failed.reshape(r, -1), -1).astype(jnp.int32))
+__all__ = ["MGG", "MGGParams", "MGGState", "MGGMetrics", "ROULETTES", "gaussian_variation"]

@@ -4,11 +4,14 @@
 gain is a config field. Only the feet and five small body spheres collide,
 and only with the ground, keeping MJX's fixed contact slots few
 (``shared/MJX-NOTES.md``).
+
+Collider ``k`` (``constants.COLLIDERS``) has contype bit 0 (the ground) and
+bit ``k + 1`` (its own proxy block of the MJX window terrain,
+:mod:`mjx_hexapod.terrain`), so in the window model collider ``k`` meets the
+floor and proxy ``k`` only.
 """
 
 from __future__ import annotations
-
-import functools
 
 import mujoco
 import numpy as np
@@ -18,7 +21,6 @@ from mjx_hexapod.config import DEFAULT, Config, ConfigError
 
 TERRAINS = ("flat", "rough")
 _GROUND = 'contype="0" conaffinity="1" condim="3"'
-_COLLIDER = 'contype="1" conaffinity="0" condim="3"'
 _VISUAL = 'contype="0" conaffinity="0"'
 
 
@@ -30,6 +32,10 @@ def standing_height(config: Config = DEFAULT) -> float:
 
 def _fmt(v) -> str:
     return " ".join(f"{x:.6g}" for x in np.atleast_1d(v))
+
+
+def _collider(k: int) -> str:
+    return f'contype="{1 | (2 << k)}" conaffinity="0" condim="3"'
 
 
 def _leg_xml(i: int, config: Config) -> str:
@@ -51,28 +57,33 @@ def _leg_xml(i: int, config: Config) -> str:
             <joint name="leg{n}_j3" axis="0 1 0" range="{lo3:g} {hi3:g}"/>
             <geom type="capsule" fromto="0 0 0 {r.l3:.6g} 0 0" size="0.006" {seg}/>
             <geom name="foot{n}_geom" type="sphere" pos="{r.l3:.6g} 0 0" size="{r.foot_radius:.6g}"
-                  mass="0.005" {_COLLIDER} friction="{r.friction:.6g} 0.01 0.001" rgba="0.9 0.3 0.2 1"/>
+                  mass="{r.foot_mass:.6g}" {_collider(i)} friction="{r.friction:.6g} 0.01 0.001" rgba="0.9 0.3 0.2 1"/>
             <site name="foot{n}" pos="{r.l3:.6g} 0 0" size="0.004"/>
           </body>
         </body>
       </body>"""
 
 
-def _terrain_xml(kind: str, seed: int, config: Config) -> tuple[str, str]:
+def _box(name: str, pos, half, yaw_deg: float, extra: str) -> str:
+    return (f'<geom name="{name}" type="box" pos="{_fmt(pos)}" size="{_fmt(half)}" euler="0 0 {yaw_deg:.6g}" '
+            f'rgba="0.55 0.5 0.45 1" {extra}/>')
+
+
+def _terrain_xml(kind: str, seed: int, config: Config, window: bool) -> tuple[str, str]:
     """(asset xml, worldbody xml) of the ground."""
-    half = terrain.area_half_width(config)
-    floor = f'<geom name="floor" type="plane" size="{half * 3:.4g} {half * 3:.4g} 0.1" material="grid" {_GROUND}/>'
+    t = config.terrain
+    half = terrain.area_half_width(config) * t.tiles
+    floor = f'<geom name="floor" type="plane" size="{half * 2:.4g} {half * 2:.4g} 0.1" material="grid" {_GROUND}/>'
     if kind == "flat":
         return "", floor
-    blocks = terrain.make_blocks(seed, config)
-    t = config.terrain
+    if t.representation == "boxes" and window:
+        proxies = [_box(name, (0, 0, -1.0), (0.01, 0.01, 0.01), 0.0, f'contype="0" conaffinity="{2 << k}" condim="3"')
+                   for k, name in enumerate(constants.PROXY_GEOMS)]
+        return "", floor + "\n    " + "\n    ".join(proxies)
+    blocks = terrain.tiled(terrain.make_blocks(seed, config), config)
     if t.representation == "boxes":
-        geoms = []
-        for k, ((cx, cy), hs, yaw) in enumerate(zip(blocks.centres, blocks.half_sizes, blocks.yaws)):
-            geoms.append(
-                f'<geom name="block{k}" type="box" pos="{cx:.6g} {cy:.6g} {hs[2]:.6g}" size="{_fmt(hs)}" '
-                f'euler="0 0 {np.rad2deg(yaw):.6g}" rgba="0.55 0.5 0.45 1" {_GROUND}/>'
-            )
+        geoms = [_box(f"block{k}", (cx, cy, hs[2]), hs, np.rad2deg(yaw), _GROUND)
+                 for k, ((cx, cy), hs, yaw) in enumerate(zip(blocks.centres, blocks.half_sizes, blocks.yaws))]
         return "", floor + "\n    " + "\n    ".join(geoms)
     heights, hw = terrain.height_map(blocks, half + t.grid_pitch, t.hfield_cell)
     top = max(float(heights.max()), 1e-3)
@@ -84,17 +95,27 @@ def _terrain_xml(kind: str, seed: int, config: Config) -> tuple[str, str]:
     return asset, floor + "\n    " + field
 
 
-def mjcf(terrain_name: str = "flat", seed: int = 0, config: Config = DEFAULT) -> str:
-    """The MJCF text of the hexapod on ``terrain_name`` ("flat" | "rough")."""
+def start_height(terrain_name: str, config: Config = DEFAULT) -> float:
+    """Torso height at the start: standing height, above the highest block on rough ground."""
+    return standing_height(config) + (config.terrain.block_height[1] + 0.01 if terrain_name == "rough" else 0.005)
+
+
+def mjcf(terrain_name: str = "flat", seed: int = 0, config: Config = DEFAULT, window: bool = False) -> str:
+    """The MJCF text of the hexapod on ``terrain_name`` ("flat" | "rough").
+
+    ``window=True`` gives the MJX model of rough box terrain: the floor and
+    one proxy box per collider instead of the blocks (see :mod:`terrain`).
+    """
     if terrain_name not in TERRAINS:
         raise ConfigError(f"terrain={terrain_name!r} is not allowed: one of {TERRAINS}")
     r, k, t = config.robot, config.control, config.terrain
-    asset, ground = _terrain_xml(terrain_name, seed, config)
-    z0 = standing_height(config) + (t.block_height[1] + 0.01 if terrain_name == "rough" else 0.005)
+    asset, ground = _terrain_xml(terrain_name, seed, config, window)
+    z0 = start_height(terrain_name, config)
     hx, hy, hz = r.body_length / 2, r.body_width / 2, r.body_height / 2
     spheres = [(hx * 0.9, hy * 0.8), (hx * 0.9, -hy * 0.8), (-hx * 0.9, hy * 0.8), (-hx * 0.9, -hy * 0.8), (0.0, 0.0)]
     body_spheres = "\n      ".join(
-        f'<geom name="belly{j}" type="sphere" pos="{x:.5g} {y:.5g} {-hz:.5g}" size="{hz:.5g}" mass="0" {_COLLIDER}/>'
+        f'<geom name="belly{j}" type="sphere" pos="{x:.5g} {y:.5g} {-hz:.5g}" size="{hz:.5g}" mass="0" '
+        f'{_collider(constants.N_LEGS + j)}/>'
         for j, (x, y) in enumerate(spheres)
     )
     legs = "".join(_leg_xml(i, config) for i in range(constants.N_LEGS))
@@ -105,7 +126,7 @@ def mjcf(terrain_name: str = "flat", seed: int = 0, config: Config = DEFAULT) ->
     )
     sensors = "\n    ".join(f'<framepos name="{s}_pos" objtype="site" objname="{s}"/>' for s in constants.FOOT_SITES)
     custom = ""
-    if terrain_name == "rough" and t.representation == "boxes":
+    if terrain_name == "rough" and t.representation == "boxes" and not window:
         custom = (f'<custom><numeric name="max_geom_pairs" data="{t.max_geom_pairs}"/>'
                   f'<numeric name="max_contact_points" data="{t.max_contact_points}"/></custom>')
     return f"""<mujoco model="hexapod_{terrain_name}">
@@ -116,7 +137,7 @@ def mjcf(terrain_name: str = "flat", seed: int = 0, config: Config = DEFAULT) ->
   {custom}
   <default>
     <joint damping="{r.joint_damping:.6g}" armature="{r.armature:.6g}"/>
-    <geom solref="0.01 1" solimp="0.9 0.95 0.001"/>
+    <geom solref="{_fmt(r.contact_solref)}" solimp="0.9 0.95 0.001"/>
   </default>
   <visual><headlight ambient="0.4 0.4 0.4" diffuse="0.6 0.6 0.6"/><global offwidth="640" offheight="480"/></visual>
   <asset>
@@ -148,23 +169,21 @@ def mjcf(terrain_name: str = "flat", seed: int = 0, config: Config = DEFAULT) ->
 """
 
 
-_cached_mjcf = functools.lru_cache(maxsize=32)(mjcf)
-
-
-def make_model(terrain: str = "flat", seed: int = 0, config: Config | None = None) -> mujoco.MjModel:
+def make_model(terrain: str = "flat", seed: int = 0, config: Config | None = None,
+               window: bool = False) -> mujoco.MjModel:
     """The ``mujoco.MjModel`` that both backends simulate.
 
     Args:
-      terrain: "flat" (source task) or "rough" (target task, 400 blocks).
+      terrain: "flat" (source task) or "rough" (target task, 400 blocks, tiled).
       seed: terrain seed (ignored for "flat").
       config: a :class:`~mjx_hexapod.config.Config`; default settings if None.
+      window: the MJX window model of rough box terrain (proxies, no blocks).
     Returns:
       A freshly compiled model. Its keyframe 0 ("stand") is the start state;
       ``qpos0`` stays the joints' zero (MuJoCo measures hinge angles from it).
     """
     config = DEFAULT if config is None else config
-    m = mujoco.MjModel.from_xml_string(_cached_mjcf(terrain, int(seed) if terrain == "rough" else 0, config))
-    return m
+    return mujoco.MjModel.from_xml_string(mjcf(terrain, int(seed) if terrain == "rough" else 0, config, window))
 
 
 def initial_qpos(model: mujoco.MjModel, config: Config = DEFAULT) -> np.ndarray:

@@ -1,12 +1,22 @@
-"""Rollout backends: a batch of chromosomes to trajectories, on MJX or native MuJoCo.
+"""Rollout backends: a batch of chromosomes and start states to trajectories, on MJX or native MuJoCo.
 
 Both backends play the same control schedule (:func:`genome.joint_targets`,
-one target per physics step) on the same ``MjModel`` and return the same
+one target per physics step) from the same start states and return the same
 :class:`Trajectory`: the torso pose and the feet at ``R`` recorded frames
 (frame 0 at the end of the settling phase, then every ``record_every``
-physics steps), the largest joint speed seen and a NaN flag. Nothing raises
-on a diverged rollout: it comes back flagged and the fitness gives it the
-defined worst value.
+physics steps), and what failure detection needs over every physics step of
+the walk (largest joint speed, highest torso, fastest vertical torso speed,
+NaN or a simulator reset). Nothing raises on a diverged rollout: it comes
+back flagged and the fitness gives it the defined worst value.
+
+A start state is the keyframe "stand" moved by an offset ``(dx, dy, yaw)``
+(:func:`start_qpos`); :func:`start_offsets` draws them for robust evaluation.
+
+On MJX the rough box terrain uses the window model (:mod:`terrain`): each
+collider's proxy box is moved onto the block of its grid cell before every
+physics step. Only arrays (the MJX model, the block table, the start
+states) enter the compiled program, so another terrain seed of the same
+size reuses it.
 
 Note on sensors: MuJoCo computes sensors inside ``mj_forward`` before
 integrating, so the feet of a frame lag its torso pose by one physics step
@@ -15,22 +25,37 @@ on both backends alike.
 
 from __future__ import annotations
 
+import collections
+import contextlib
 import dataclasses
-import functools
+import io
 import os
 
 import jax
 import jax.numpy as jnp
 import mujoco
 import numpy as np
-from mujoco import mjx
 from mujoco import rollout as mj_rollout
 
-from mjx_hexapod import constants, robot
+from mjx_hexapod import constants, terrain as terrain_mod
 from mjx_hexapod.config import DEFAULT, Config
 from mjx_hexapod.genome import Chromosome, control_schedule, joint_targets
 
+with contextlib.redirect_stdout(io.StringIO()):  # MJX prints "Failed to import warp" when the optional backend is absent
+    from mujoco import mjx
+
 BACKENDS = ("mjx", "native")
+
+# MuJoCo's own warnings ("Nan, Inf or huge value in QACC ... unstable") are counted here instead of
+# printed; every such event also shows in a rollout's ``unstable`` flag.
+WARNINGS: collections.Counter = collections.Counter()
+
+
+def _count_warning(message: str) -> None:
+    WARNINGS[message.split(" at ")[0].split(".")[0]] += 1
+
+
+mujoco.set_mju_user_warning(_count_warning)
 
 
 @jax.tree_util.register_dataclass
@@ -38,42 +63,124 @@ BACKENDS = ("mjx", "native")
 class Trajectory:
     """What the fitness needs from a rollout; every field has the batch shape in front.
 
-    body_pos: ``[..., R, 3]`` torso position (world); body_quat: ``[..., R, 4]``
-    (w, x, y, z); feet: ``[..., R, 6, 3]`` foot centres (world); max_qvel: ``[...]``
-    largest ``|qvel|`` over every physics step; nan: ``[...]`` any NaN seen.
+    body_pos ``[..., R, 3]`` torso position (world); body_quat ``[..., R, 4]``
+    (w, x, y, z); feet ``[..., R, 6, 3]`` foot centres (world); over the
+    walk's physics steps: max_qvel ``[...]`` largest ``|qvel|``, max_height
+    ``[...]`` highest torso z, max_vz ``[...]`` fastest ``|torso vz|``; nan
+    ``[...]`` a NaN was seen or the simulator reset itself (native: bad
+    accelerations); start_yaw ``[...]`` the start state's yaw (the commanded
+    straight-ahead direction). qpos ``[..., R, nq]`` only when recorded
+    (videos), else None.
     """
 
     body_pos: jax.Array
     body_quat: jax.Array
     feet: jax.Array
     max_qvel: jax.Array
+    max_height: jax.Array
+    max_vz: jax.Array
     nan: jax.Array
+    start_yaw: jax.Array
+    qpos: jax.Array | None = None
 
 
 def n_frames(config: Config = DEFAULT) -> int:
     return config.walk_steps // config.control.record_every + 1
 
 
+def reshape(traj: Trajectory, shape) -> Trajectory:
+    """Give the leading (flat batch) axis of every field the shape ``shape``."""
+    return jax.tree.map(lambda x: x.reshape(tuple(shape) + x.shape[1:]), traj)
+
+
+# ------------------------------------------------------------------ start states
+
+
+def start_offsets(key, n: int, terrain: str, config: Config = DEFAULT):
+    """``[n, 3]`` start offsets ``(dx, dy, yaw)`` for robust evaluation, uniform in the ``fitness.start_*`` ranges.
+
+    On rough ground the position also moves by up to ``fitness.start_cells``
+    grid pitches, so the robot starts over other blocks.
+    """
+    fz = config.fitness
+    reach = fz.start_xy + (fz.start_cells * config.terrain.grid_pitch if terrain == "rough" else 0.0)
+    u = jax.random.uniform(key, (n, 3), minval=-1.0, maxval=1.0)
+    return u * jnp.asarray([reach, reach, np.deg2rad(fz.start_yaw_deg)], jnp.float32)
+
+
+def start_qpos(qpos0, offsets):
+    """Start ``qpos[..., nq]`` from the keyframe ``qpos0[nq]`` and offsets ``[..., 3]`` (dx, dy, yaw).
+
+    Works on numpy (float64) and JAX arrays alike.
+    """
+    xp = jnp if isinstance(offsets, jax.Array) else np
+    offsets = xp.asarray(offsets)
+    base = xp.broadcast_to(xp.asarray(qpos0, offsets.dtype), offsets.shape[:-1] + (qpos0.shape[-1],))
+    half = offsets[..., 2] / 2
+    quat = xp.stack([xp.cos(half), 0 * half, 0 * half, xp.sin(half)], -1)  # the keyframe's torso is upright, yaw 0
+    xy = base[..., :2] + offsets[..., :2]
+    return xp.concatenate([xy, base[..., 2:3], quat, base[..., 7:]], -1)
+
+
 # --------------------------------------------------------------------------- MJX
 
 
-def _mjx_rollout_one(mx: mjx.Model, chromosome: Chromosome, qpos0: jax.Array, config: Config) -> Trajectory:
+@jax.tree_util.register_dataclass
+@dataclasses.dataclass(frozen=True)
+class Ground:
+    """What a rough MJX rollout needs besides the model: the block table and the geom ids it moves.
+
+    ``table`` is None on flat ground or a height field (nothing moves).
+    """
+
+    table: terrain_mod.BlockTable | None
+    colliders: jax.Array
+    proxies: jax.Array
+
+
+def put_model(model: mujoco.MjModel):
+    """The MJX (JAX implementation) copy of ``model``."""
+    return mjx.put_model(model, impl="jax")
+
+
+def ground_for(model: mujoco.MjModel, table: terrain_mod.BlockTable | None) -> Ground:
+    ids = lambda names: jnp.asarray([mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_GEOM, n) for n in names], jnp.int32)
+    return Ground(table, ids(constants.COLLIDERS), ids(constants.PROXY_GEOMS) if table is not None else ids(()))
+
+
+def _place_proxies(mx, ground: Ground, d, config: Config):
+    pos, quat, half = terrain_mod.window_blocks(ground.table, d.geom_xpos[ground.colliders, :2], config)
+    p = ground.proxies
+    return mx.replace(geom_pos=mx.geom_pos.at[p].set(pos), geom_quat=mx.geom_quat.at[p].set(quat),
+                      geom_size=mx.geom_size.at[p].set(half))
+
+
+def _mjx_rollout_one(mx, ground: Ground, chromosome: Chromosome, qpos0, config: Config, record_qpos: bool):
     settle, rec = config.settle_steps, config.control.record_every
     data = mjx.make_data(mx).replace(qpos=qpos0)
+    window = ground.table is not None
+    if window:
+        data = mjx.kinematics(mx, data)  # collider positions for the first placement
 
     def physics_step(carry, step):
-        d, vmax, bad = carry
+        d, vmax, zmax, vzmax, bad = carry
+        m = _place_proxies(mx, ground, d, config) if window else mx
         d = d.replace(ctrl=joint_targets(chromosome, step, config))
-        d = mjx.step(mx, d)
+        d = mjx.step(m, d)
         speed = jnp.max(jnp.abs(d.qvel))
         bad = bad | ~jnp.isfinite(speed) | jnp.any(~jnp.isfinite(d.qpos))
-        vmax = jnp.maximum(vmax, jnp.where(jnp.isfinite(speed), speed, jnp.inf))
-        return (d, vmax, bad), None
+        walking = step >= settle
+        vmax = jnp.where(walking, jnp.maximum(vmax, jnp.where(jnp.isfinite(speed), speed, jnp.inf)), vmax)
+        zmax = jnp.where(walking, jnp.maximum(zmax, d.qpos[2]), zmax)
+        vzmax = jnp.where(walking, jnp.maximum(vzmax, jnp.abs(d.qvel[2])), vzmax)
+        return (d, vmax, zmax, vzmax, bad), None
 
     def frame(d):
-        return d.qpos[:3], d.qpos[3:7], d.sensordata.reshape(constants.N_LEGS, 3)
+        out = (d.qpos[:3], d.qpos[3:7], d.sensordata.reshape(constants.N_LEGS, 3))
+        return out + ((d.qpos,) if record_qpos else ())
 
-    carry = (data, jnp.float32(0.0), jnp.bool_(False))
+    zero = jnp.float32(0.0)
+    carry = (data, zero, jnp.float32(-jnp.inf), zero, jnp.bool_(False))
     carry, _ = jax.lax.scan(physics_step, carry, jnp.arange(settle))
 
     def segment(carry, j):
@@ -81,36 +188,21 @@ def _mjx_rollout_one(mx: mjx.Model, chromosome: Chromosome, qpos0: jax.Array, co
         return carry, frame(carry[0])
 
     first = frame(carry[0])
-    (d, vmax, bad), frames = jax.lax.scan(segment, carry, jnp.arange(n_frames(config) - 1))
-    pos, quat, feet = (jnp.concatenate([f0[None], fs], 0) for f0, fs in zip(first, frames))
-    return Trajectory(pos, quat, feet, vmax, bad)
+    (d, vmax, zmax, vzmax, bad), frames = jax.lax.scan(segment, carry, jnp.arange(n_frames(config) - 1))
+    fields = [jnp.concatenate([f0[None], fs], 0) for f0, fs in zip(first, frames)]
+    yaw = 2 * jnp.arctan2(qpos0[6], qpos0[3])
+    return Trajectory(fields[0], fields[1], fields[2], vmax, zmax, vzmax, bad, yaw,
+                      fields[3] if record_qpos else None)
 
 
-@functools.lru_cache(maxsize=None)
-def mjx_rollout_fn(config: Config):
-    """A jitted ``(mjx_model, chromosomes[B], qpos0) -> Trajectory[B]`` for ``config``.
+def rollout_mjx(mx, ground: Ground, chromosomes: Chromosome, qpos: jax.Array, config: Config,
+                record_qpos: bool = False) -> Trajectory:
+    """MJX rollouts of a flat batch ``chromosomes[B]`` from start states ``qpos[B, nq]``; traceable.
 
-    The MJX model is an argument, not a constant, so terrains of the same
-    size (other seeds) reuse the compiled program.
+    The model and the ground are arguments, so callers under ``jit`` pass them
+    in as arrays and the compiled program is shared by every terrain seed.
     """
-
-    def batched(mx, chromosomes, qpos0):
-        return jax.vmap(lambda c: _mjx_rollout_one(mx, c, qpos0, config))(chromosomes)
-
-    return jax.jit(batched)
-
-
-@functools.lru_cache(maxsize=16)
-def put_model(terrain: str, seed: int, config: Config) -> mjx.Model:
-    return mjx.put_model(robot.make_model(terrain, seed, config), impl="jax")
-
-
-def rollout_mjx(chromosomes: Chromosome, terrain: str = "flat", seed: int = 0, config: Config = DEFAULT) -> Trajectory:
-    """MJX rollouts of a flat batch ``chromosomes[B]`` (see :class:`Trajectory`)."""
-    model = robot.make_model(terrain, seed, config)
-    mx = put_model(terrain, int(seed) if terrain == "rough" else 0, config)
-    qpos0 = jnp.asarray(robot.initial_qpos(model, config), jnp.float32)
-    return mjx_rollout_fn(config)(mx, chromosomes, qpos0)
+    return jax.vmap(lambda c, q: _mjx_rollout_one(mx, ground, c, q, config, record_qpos))(chromosomes, qpos)
 
 
 # ------------------------------------------------------------------------ native
@@ -123,73 +215,61 @@ def native_threads(config: Config = DEFAULT) -> int:
     return n if n > 0 else (os.cpu_count() or 1)
 
 
-@functools.lru_cache(maxsize=8)
-def _native_data(terrain: str, seed: int, config: Config, nthread: int):
-    model = robot.make_model(terrain, seed, config)
-    data = [mujoco.MjData(model) for _ in range(nthread)]
-    d0 = mujoco.MjData(model)
-    d0.qpos[:] = robot.initial_qpos(model, config)
-    state0 = np.zeros(mujoco.mj_stateSize(model, _STATE))
-    mujoco.mj_getState(model, d0, state0, _STATE)
-    return model, data, state0
+_schedule = jax.jit(control_schedule, static_argnums=1)
 
 
-_control_fn = functools.lru_cache(maxsize=None)(lambda config: jax.jit(lambda c: control_schedule(c, config)))
+def rollout_native(model: mujoco.MjModel, datas, chromosomes: Chromosome, qpos: np.ndarray, config: Config,
+                   record_qpos: bool = False, chunk: int = 256) -> Trajectory:
+    """Native MuJoCo rollouts (``mujoco.rollout`` on a thread pool per ``datas``), same output as MJX.
 
-
-def rollout_native(
-    chromosomes: Chromosome,
-    terrain: str = "flat",
-    seed: int = 0,
-    config: Config = DEFAULT,
-    chunk: int = 256,
-) -> Trajectory:
-    """Native MuJoCo rollouts (``mujoco.rollout`` on a thread pool), same output as MJX.
-
-    Runs in float64; returned as float32 numpy arrays. ``chunk`` bounds memory:
-    at most that many full state trajectories are held at once.
+    ``chromosomes[B]`` flat, start states ``qpos[B, nq]``. Runs in float64;
+    returned as float32 numpy arrays. ``chunk`` bounds memory: at most that
+    many full state trajectories are held at once.
     """
-    nthread = native_threads(config)
-    model, data, state0 = _native_data(terrain, int(seed) if terrain == "rough" else 0, config, nthread)
-    flat = chromosomes.reshape(-1)
+    flat = jax.tree.map(np.asarray, chromosomes)
     batch = flat.length.shape[0]
+    qpos = np.asarray(qpos, np.float64).reshape(batch, -1)
     settle, rec, frames = config.settle_steps, config.control.record_every, n_frames(config)
     idx = settle + rec * np.arange(frames)  # indices into [initial, after step 1, ...]
-    nq = model.nq
-    out_pos = np.zeros((batch, frames, 3), np.float32)
-    out_quat = np.zeros((batch, frames, 4), np.float32)
-    out_feet = np.zeros((batch, frames, constants.N_LEGS, 3), np.float32)
-    out_vmax = np.zeros(batch, np.float32)
-    out_nan = np.zeros(batch, bool)
+    nq, nv = model.nq, model.nv
+    d0 = mujoco.MjData(model)
+    state0 = np.zeros(mujoco.mj_stateSize(model, _STATE))
+    mujoco.mj_getState(model, d0, state0, _STATE)
+    out = {"pos": np.zeros((batch, frames, 3), np.float32), "quat": np.zeros((batch, frames, 4), np.float32),
+           "feet": np.zeros((batch, frames, constants.N_LEGS, 3), np.float32)}
+    vmax, zmax, vzmax = (np.zeros(batch, np.float32) for _ in range(3))
+    nan = np.zeros(batch, bool)
+    qpos_out = np.zeros((batch, frames, nq), np.float32) if record_qpos else None
     for start in range(0, batch, chunk):
-        part = flat[start:start + chunk]
-        ctrl = np.asarray(_control_fn(config)(part), np.float64)
+        sl = slice(start, min(start + chunk, batch))
+        part = jax.tree.map(lambda x: x[sl], flat)
+        ctrl = np.asarray(_schedule(Chromosome(jnp.asarray(part.postures), jnp.asarray(part.length)), config),
+                          np.float64)
         b = ctrl.shape[0]
-        state, sensor = mj_rollout.rollout(model, data[: min(nthread, b)], np.tile(state0, (b, 1)), ctrl)
-        qpos = np.concatenate([np.tile(state0[1:1 + nq], (b, 1, 1)), state[:, :, 1:1 + nq]], 1)[:, idx]
-        qvel = state[:, :, 1 + nq:1 + nq + model.nv]
+        init = np.tile(state0, (b, 1))
+        init[:, 1:1 + nq] = qpos[sl]
+        state, sensor = mj_rollout.rollout(model, datas[: min(len(datas), b)], init, ctrl)
+        traj_q = np.concatenate([qpos[sl][:, None], state[:, :, 1:1 + nq]], 1)
+        q = traj_q[:, idx]
+        walk_q = state[:, settle:, 1:1 + nq]
+        walk_v = state[:, settle:, 1 + nq:1 + nq + nv]
         sens = np.concatenate([sensor[:, :1], sensor], 1)[:, idx]
-        # A rollout that MuJoCo stopped (bad accelerations) holds its last state: time stops.
+        # A rollout that MuJoCo reset (bad accelerations) jumps back in time.
         time = state[:, :, 0]
-        stalled = np.any(np.abs(np.diff(time, axis=1) - model.opt.timestep) > 0.5 * model.opt.timestep, axis=1)
-        nan = ~np.all(np.isfinite(state), axis=(1, 2)) | stalled
-        vmax = np.max(np.abs(np.nan_to_num(qvel, nan=np.inf)), axis=(1, 2))
-        sl = slice(start, start + b)
-        out_pos[sl], out_quat[sl] = qpos[..., :3], qpos[..., 3:7]
-        out_feet[sl] = sens.reshape(b, frames, constants.N_LEGS, 3)
-        out_vmax[sl], out_nan[sl] = np.where(stalled, np.inf, vmax), nan
-    shape = chromosomes.batch_shape
-    traj = Trajectory(out_pos, out_quat, out_feet, out_vmax, out_nan)
-    return jax.tree.map(lambda x: x.reshape(shape + x.shape[1:]), traj)
+        reset = np.any(np.abs(np.diff(time, axis=1) - model.opt.timestep) > 0.5 * model.opt.timestep, axis=1)
+        nan[sl] = ~np.all(np.isfinite(state), axis=(1, 2)) | reset
+        v = np.max(np.abs(np.nan_to_num(walk_v, nan=np.inf)), axis=(1, 2))
+        vmax[sl] = np.where(reset, np.inf, v)
+        zmax[sl] = np.nan_to_num(walk_q[..., 2], nan=np.inf).max(1)
+        vzmax[sl] = np.abs(np.nan_to_num(walk_v[..., 2], nan=np.inf)).max(1)
+        out["pos"][sl], out["quat"][sl] = q[..., :3], q[..., 3:7]
+        out["feet"][sl] = sens.reshape(b, frames, constants.N_LEGS, 3)
+        if record_qpos:
+            qpos_out[sl] = q
+    yaw = (2 * np.arctan2(qpos[:, 6], qpos[:, 3])).astype(np.float32)
+    return Trajectory(out["pos"], out["quat"], out["feet"], vmax, zmax, vzmax, nan, yaw, qpos_out)
 
 
-def rollout(chromosomes: Chromosome, terrain: str = "flat", seed: int = 0, backend: str = "mjx",
-            config: Config = DEFAULT) -> Trajectory:
-    """Dispatch to :func:`rollout_mjx` or :func:`rollout_native`; any batch shape."""
-    if backend == "mjx":
-        shape = chromosomes.batch_shape
-        traj = rollout_mjx(chromosomes.reshape(-1), terrain, seed, config)
-        return jax.tree.map(lambda x: x.reshape(shape + x.shape[1:]), traj)
-    if backend == "native":
-        return rollout_native(chromosomes, terrain, seed, config)
-    raise ValueError(f"backend={backend!r} is not allowed: one of {BACKENDS}")
+def make_datas(model: mujoco.MjModel, config: Config = DEFAULT) -> list:
+    """One ``MjData`` per native thread."""
+    return [mujoco.MjData(model) for _ in range(native_threads(config))]

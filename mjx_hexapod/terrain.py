@@ -6,13 +6,28 @@ body length, with a random yaw and a height drawn from a range. Everything
 is drawn from ``numpy.random.default_rng(seed)``, so a seed fixes the terrain.
 Two MJCF representations exist (``terrain.representation``): ``"boxes"``
 (400 box geoms, exact walls) and ``"hfield"`` (the same blocks rasterised
-into a height field). See ``docs/terrain.md`` for why boxes are the default.
+into a height field). See ``docs/design.md`` for why boxes are the default.
+
+The grid repeats ``terrain.tiles`` times per side (3 x 3 copies of the
+same 400 blocks by default), the periodic counterpart of the paper's "if
+the robot reaches the boundary of the area, it is forced back to the
+centre": a fast gait never walks off the rough ground onto flat floor.
+
+MJX has no broadphase, so on MJX the blocks are not 3,600 geoms: each foot
+and belly sphere collides with one *proxy* box that :func:`window_blocks`
+moves, every physics step, onto the block of the grid cell under it. Where
+``grid_pitch > 2 * (largest block half-diagonal + collider radius)`` (the
+config checks it), a collider can only ever touch the block of its own
+cell, so the contacts are exactly those of the full terrain
+(``tests/test_contacts.py`` checks them against native MuJoCo).
 """
 
 from __future__ import annotations
 
 import dataclasses
 
+import jax
+import jax.numpy as jnp
 import numpy as np
 
 from mjx_hexapod.config import DEFAULT, Config
@@ -71,3 +86,52 @@ def height_map(blocks: Blocks, half_width: float, cell: float) -> tuple[np.ndarr
         inside = (np.abs(u) <= hx) & (np.abs(v) <= hy)
         h = np.where(inside, np.maximum(h, 2 * hz), h)
     return h, half_width
+
+
+def tiled(blocks: Blocks, config: Config = DEFAULT) -> Blocks:
+    """``terrain.tiles`` x ``tiles`` copies of the grid side by side, the original in the middle."""
+    t = config.terrain
+    span = t.blocks_per_side * t.grid_pitch
+    half = (t.tiles - 1) // 2
+    shifts = np.array([(i * span, j * span) for i in range(-half, half + 1) for j in range(-half, half + 1)])
+    # the original tile first, so block k of tile 0 is block k of the grid
+    shifts = shifts[np.argsort(np.abs(shifts).sum(1), kind="stable")]
+    n = len(blocks.yaws)
+    return Blocks(centres=(blocks.centres[None] + shifts[:, None]).reshape(-1, 2),
+                  half_sizes=np.tile(blocks.half_sizes, (len(shifts), 1)), yaws=np.tile(blocks.yaws, len(shifts)))
+
+
+@jax.tree_util.register_dataclass
+@dataclasses.dataclass(frozen=True)
+class BlockTable:
+    """One grid's blocks as arrays for traced code: centres ``[N, 2]``, half sizes ``[N, 3]``, quats ``[N, 4]``."""
+
+    centres: jax.Array
+    half_sizes: jax.Array
+    quats: jax.Array
+
+
+def block_table(seed: int, config: Config = DEFAULT) -> BlockTable:
+    b = make_blocks(seed, config)
+    quats = np.stack([np.cos(b.yaws / 2), 0 * b.yaws, 0 * b.yaws, np.sin(b.yaws / 2)], -1)
+    f = lambda x: jnp.asarray(x, jnp.float32)
+    return BlockTable(f(b.centres), f(b.half_sizes), f(quats))
+
+
+def window_blocks(table: BlockTable, points, config: Config = DEFAULT):
+    """Pose and size of the block under each of ``points[M, 2]`` (world x, y), periodic over the tiles.
+
+    Returns ``(pos[M, 3], quat[M, 4], half_size[M, 3])``; a point outside the
+    tiled area gets a block 1 m below the floor (never touched).
+    """
+    t = config.terrain
+    n, pitch = t.blocks_per_side, t.grid_pitch
+    cell = jnp.round(points / pitch + (n - 1) / 2).astype(jnp.int32)  # [M, 2], grid index of the nearest centre
+    tile = jnp.floor_divide(cell, n)
+    local = cell - tile * n
+    k = local[:, 0] * n + local[:, 1]
+    centre = table.centres[k] + tile.astype(jnp.float32) * (n * pitch)
+    half = table.half_sizes[k]
+    inside = jnp.all(jnp.abs(tile) <= (t.tiles - 1) // 2, -1)
+    z = jnp.where(inside, half[:, 2], -1.0)
+    return jnp.concatenate([centre, z[:, None]], -1), table.quats[k], half

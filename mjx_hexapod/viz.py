@@ -1,9 +1,8 @@
 """Figures as in the paper (Fig. 10-14) and headless videos, shared by scripts and notebooks.
 
-Figures take plain arrays and return a matplotlib ``Figure``; bands are 95%
-Student-t intervals of the mean over seeds. Videos render with MuJoCo's
-``Renderer``; headless machines need ``MUJOCO_GL=egl`` (or ``osmesa``), which
-:func:`render_gait` sets when no display is present.
+Figures take plain arrays and return a matplotlib ``Figure``; shaded bands
+are 95% Student-t intervals of the mean over seeds (each figure says so).
+Videos are rendered by :mod:`mjx_hexapod.render` in a separate process.
 """
 
 from __future__ import annotations
@@ -36,10 +35,18 @@ def band(curves):
     return mean, mean - half, mean + half
 
 
+BAND_NOTE = "lines: mean over seeds; shaded: 95% interval of the mean"
+
+
 def _curve(ax, x, curves, label, style="-", color=None):
     m, lo, hi = band(curves)
     (line,) = ax.plot(x, m, style, label=label, color=color)
     ax.fill_between(x, lo, hi, alpha=0.2, color=line.get_color())
+
+
+def _note(ax, n):
+    ax.text(0.01, 0.01, f"{BAND_NOTE} ({n} seeds)", transform=ax.transAxes, fontsize=7, color="0.35",
+            va="bottom", ha="left")
 
 
 def fitness_figure(best, mean, title="Fitness on flat terrain (Fig. 10)", x=None, xlabel="generation"):
@@ -47,10 +54,11 @@ def fitness_figure(best, mean, title="Fitness on flat terrain (Fig. 10)", x=None
     plt = _plt()
     fig, ax = plt.subplots(figsize=(6, 4))
     x = np.arange(np.shape(best)[1]) if x is None else x
-    _curve(ax, x, best, "best")
+    _curve(ax, x, best, "best of the population")
     _curve(ax, x, mean, "population mean", ":")
     ax.set(xlabel=xlabel, ylabel="fitness f (Eq. 2)", title=title)
     ax.legend()
+    _note(ax, np.shape(best)[0])
     fig.tight_layout()
     return fig
 
@@ -66,6 +74,7 @@ def posture_count_figure(counts, min_postures=3, title="Individuals by number of
         _curve(ax, x, pct[:, :, k], f"{min_postures + k} postures")
     ax.set(xlabel="generation", ylabel="% of population", title=title, ylim=(0, 100))
     ax.legend()
+    _note(ax, c.shape[0])
     fig.tight_layout()
     return fig
 
@@ -88,17 +97,27 @@ def foot_path_figure(paths, title="Foot paths over one cycle (Fig. 12)"):
 
 
 def motion_vector_figure(means, vectors, phases=None, title="Motion vectors of the feet (Fig. 13)"):
-    """Arrows of each leg's motion vector ``vectors[6, 3]`` at its mean foot position ``means[6, 3]``."""
+    """Arrows of each leg's motion vector ``vectors[6, 3]`` at its mean foot position ``means[6, 3]``.
+
+    Labels sit outward of each foot (away from the body's centre), and the
+    axes cover every arrow and label.
+    """
     plt = _plt()
     m, v = np.asarray(means), np.asarray(vectors)
-    fig, ax = plt.subplots(figsize=(5, 5))
-    ax.quiver(m[:, 0] - v[:, 0] / 2, m[:, 1] - v[:, 1] / 2, v[:, 0], v[:, 1], angles="xy", scale_units="xy", scale=1,
-              width=0.006)
+    tails, heads = m[:, :2] - v[:, :2] / 2, m[:, :2] + v[:, :2] / 2
+    fig, ax = plt.subplots(figsize=(5.5, 5.5))
+    ax.quiver(tails[:, 0], tails[:, 1], v[:, 0], v[:, 1], angles="xy", scale_units="xy", scale=1, width=0.006)
+    ax.plot(m[:, 0], m[:, 1], "o", ms=3, color="C3")
     for leg in range(m.shape[0]):
         label = f"leg {leg + 1}" + (f"\nphase {phases[leg]:.2f}" if phases is not None else "")
-        ax.annotate(label, m[leg, :2], textcoords="offset points", xytext=(6, 6), fontsize=8)
+        outward = np.sign(m[leg, 1]) or 1.0
+        ax.annotate(label, m[leg, :2], textcoords="offset points", xytext=(0, 14 * outward), fontsize=8,
+                    ha="center", va="bottom" if outward > 0 else "top")
+    pts = np.concatenate([tails, heads, m[:, :2]])
+    lo, hi = pts.min(0), pts.max(0)
+    pad = 0.25 * max(hi - lo) + 0.03
+    ax.set(xlim=(lo[0] - pad, hi[0] + pad), ylim=(lo[1] - pad, hi[1] + pad))
     ax.set(xlabel="x (forward) [m]", ylabel="y (left) [m]", title=title, aspect="equal")
-    ax.margins(0.3)
     fig.tight_layout()
     return fig
 
@@ -113,72 +132,50 @@ def transfer_figure(transfer_best, transfer_mean, scratch_best, scratch_mean, ev
     _curve(ax, x, transfer_mean, "transfer: mean", ":", "C0")
     _curve(ax, x, scratch_best, "no transfer: best", "--", "C3")
     _curve(ax, x, scratch_mean, "no transfer: mean", "-.", "C3")
-    ax.set(xlabel="generation" if evaluations is None else "evaluations", ylabel="fitness f (Eq. 2)", title=title)
-    ax.legend()
+    ax.set(xlabel="generation" if evaluations is None else "evaluations (target task)", ylabel="fitness f (Eq. 2)",
+           title=title)
+    ax.legend(fontsize=8)
+    _note(ax, np.shape(transfer_best)[0])
     fig.tight_layout()
     return fig
-
-
-def _ensure_gl() -> None:
-    if "MUJOCO_GL" not in os.environ and not os.environ.get("DISPLAY"):
-        os.environ["MUJOCO_GL"] = "egl"
-        os.environ.setdefault("PYOPENGL_PLATFORM", "egl")
-
-
-def render_gait(chromosome, terrain: str = "flat", seed: int = 0, config=None, seconds: float | None = None,
-                fps: int = 20, width: int = 320, height: int = 240) -> np.ndarray:
-    """Frames ``[T, H, W, 3]`` uint8 of one chromosome walking (native MuJoCo, tracking camera)."""
-    _ensure_gl()
-    import mujoco
-
-    from mjx_hexapod import constants, robot
-    from mjx_hexapod.config import DEFAULT
-    from mjx_hexapod.genome import control_schedule
-
-    config = DEFAULT if config is None else config
-    model = robot.make_model(terrain, seed, config)
-    data = mujoco.MjData(model)
-    data.qpos[:] = robot.initial_qpos(model, config)
-    ctrl = np.asarray(control_schedule(chromosome, config))
-    total = ctrl.shape[0] if seconds is None else min(ctrl.shape[0], int(seconds / model.opt.timestep))
-    every = max(1, int(round(1.0 / (fps * model.opt.timestep))))
-    frames = []
-    with mujoco.Renderer(model, height, width) as renderer:
-        for i in range(total):
-            data.ctrl[:] = ctrl[i]
-            mujoco.mj_step(model, data)
-            if i % every == 0:
-                renderer.update_scene(data, camera=constants.TRACK_CAMERA)
-                frames.append(renderer.render().copy())
-    return np.stack(frames)
-
-
-def write_video(frames, path, fps: int = 20) -> str:
-    """Write frames as MP4 (imageio-ffmpeg) or GIF (by the suffix of ``path``); returns the path."""
-    import imageio.v2 as imageio
-
-    path = str(path)
-    if path.endswith(".gif"):
-        imageio.mimsave(path, list(frames), duration=1.0 / fps, loop=0)
-    else:
-        imageio.mimsave(path, list(frames), fps=fps, macro_block_size=8)
-    return path
 
 
 COMPONENTS = (("total", "f (Eq. 2)"), ("heading", "eta_a f_a"), ("posture", "eta_q f_q"), ("distance", "eta_d f_d"))
 
 
 def landscape_figure(xs, ys, record, xlabel, ylabel, title="Fitness landscape"):
-    """Heat maps of f and its three weighted terms over a 2-D slice, ``record[name][len(xs), len(ys)]``."""
+    """Heat maps of f and its three weighted terms over a 2-D slice, ``record[name][len(xs), len(ys)]``.
+
+    Cells where the rollout failed (``record["failed"]``, with ``record["cause"]``
+    naming why) are drawn grey and hatched, outside the colour scale, so a
+    failure is never read as low fitness.
+    """
     plt = _plt()
-    fig, axes = plt.subplots(1, 4, figsize=(16, 3.8))
+    from matplotlib.patches import Patch
+
+    failed = np.asarray(record.get("failed", np.zeros(np.shape(record["total"]), bool)), bool)
+    fig, axes = plt.subplots(1, 4, figsize=(17, 4.2))
+    extent = (xs[0], xs[-1], ys[0], ys[-1])
     for ax, (key, label) in zip(axes, COMPONENTS):
-        im = ax.imshow(np.asarray(record[key]).T, origin="lower", aspect="auto", cmap="viridis",
-                       extent=(xs[0], xs[-1], ys[0], ys[-1]))
+        vals = np.ma.masked_array(np.asarray(record[key], float), failed)
+        cmap = plt.get_cmap("viridis").copy()
+        cmap.set_bad("0.8")
+        im = ax.imshow(vals.T, origin="lower", aspect="auto", cmap=cmap, extent=extent, interpolation="nearest")
+        if failed.any():
+            ax.contourf(np.linspace(xs[0], xs[-1], failed.shape[0]), np.linspace(ys[0], ys[-1], failed.shape[1]),
+                        failed.T.astype(float), levels=[0.5, 1.5], colors="none", hatches=["////"])
         ax.set(xlabel=xlabel, ylabel=ylabel, title=label)
         fig.colorbar(im, ax=ax, shrink=0.85)
+    if failed.any():
+        causes = record.get("cause")
+        named = ""
+        if causes is not None:
+            kinds, counts = np.unique(np.asarray(causes)[failed], return_counts=True)
+            named = ": " + ", ".join(f"{k} {c}" for k, c in zip(kinds, counts))
+        fig.legend(handles=[Patch(facecolor="0.8", hatch="////", label=f"failed rollout ({int(failed.sum())} cells{named})")],
+                   loc="lower center", fontsize=8, frameon=False)
     fig.suptitle(title)
-    fig.tight_layout()
+    fig.tight_layout(rect=(0, 0.06 if failed.any() else 0, 1, 1))
     return fig
 
 

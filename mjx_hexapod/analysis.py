@@ -1,0 +1,167 @@
+"""Pure functions from a run's histories and evaluations to the results dict (no simulation, no files).
+
+``results(history, config, tasks, evals, backend)`` assembles what
+``results.json`` holds: the curves of Fig. 10, 11 and 14, the transfer
+metrics with their statistics (:mod:`mjx_hexapod.metrics`), the
+generalisation to unseen terrains, the fidelity checks and the best gaits
+with their knowledge (Fig. 12, 13, Table III).
+"""
+
+from __future__ import annotations
+
+import jax.numpy as jnp
+import numpy as np
+
+from mjx_hexapod import features as feat
+from mjx_hexapod import metrics
+from mjx_hexapod.config import Config
+from mjx_hexapod.fitness import CAUSES
+
+
+def per_seed(x, seeds: int, trials: int):
+    """Source curves ``[G+1, seeds*trials]`` to ``[seeds, G+1]`` (mean over a seed's trials)."""
+    return np.asarray(x, float).T.reshape(seeds, trials, -1).mean(1)
+
+
+def gait_knowledge(chromosome, config: Config) -> dict:
+    """Foot paths, motion vectors, phases and phase groups of one gait (numpy)."""
+    paths = np.asarray(feat.foot_paths(chromosome, config))
+    mean, c = feat.harmonics(jnp.asarray(paths))
+    phases = np.asarray(feat.leg_phases(c))
+    return {"paths": paths, "mean": np.asarray(mean), "motion_vectors": np.asarray(feat.motion_vectors(c)),
+            "phases": phases, "groups": feat.phase_groups(phases, config.transfer.phase_tolerance_deg)}
+
+
+def failures(history: dict) -> dict:
+    """Failed rollouts by cause over the whole task, and the failed share of all rollouts."""
+    f = np.asarray(history["failures"]).sum((0, 1))
+    n = int(np.asarray(history["samples"]).sum())
+    return {"by_cause": {c: int(v) for c, v in zip(CAUSES, f)}, "rollouts": n,
+            "failed_share": float(f.sum() / max(n, 1))}
+
+
+def gait_record(gaits, fitness) -> dict:
+    return {"postures": np.asarray(gaits.postures).tolist(), "length": np.asarray(gaits.length).tolist(),
+            "ga_fitness": np.asarray(fitness, float).tolist()}
+
+
+def source_section(hs: dict, config: Config) -> dict:
+    e = config.experiment
+    seeds, trials = e.seeds, e.source_trials
+    counts = np.asarray(hs["posture_counts"])
+    return {
+        "best": per_seed(hs["best"], seeds, trials).tolist(),
+        "mean": per_seed(hs["mean"], seeds, trials).tolist(),
+        "trials_best": np.asarray(hs["best"]).T.reshape(seeds, trials, -1).tolist(),
+        "posture_counts": counts.transpose(1, 0, 2).reshape(seeds, trials, -1, counts.shape[-1]).sum(1).tolist(),
+        "evaluations": np.asarray(hs["evaluations"])[:, 0].tolist(),
+        "failed": int(np.asarray(hs["failures"]).sum()),
+        "failures": failures(hs),
+    }
+
+
+def generalisation_section(gen: dict, trained_transfer, trained_scratch, seeds_list) -> dict:
+    t, s = np.asarray(gen["target_transfer"]), np.asarray(gen["target_scratch"])
+    return {"terrain_seeds": list(seeds_list), "transfer": t.tolist(), "scratch": s.tolist(),
+            "transfer_mean": float(t.mean()), "scratch_mean": float(s.mean()),
+            "trained_terrain": {"transfer": list(map(float, trained_transfer)),
+                                "scratch": list(map(float, trained_scratch))},
+            "test": metrics.paired_test(t.mean(1), s.mean(1)),
+            "effect_size": metrics.rank_biserial(t.mean(1), s.mean(1))}
+
+
+def results(history: dict, config: Config, tasks, evals: dict, backend: str) -> dict:
+    """The results dict of a finished run (see the module docstring)."""
+    from mjx_hexapod.evaluation import terrain_seeds
+
+    e = config.experiment
+    seeds = e.seeds
+    hs = history["source"]
+    res = {"backend": backend, "config": config.to_dict(),
+           "evaluations": np.asarray(hs["evaluations"])[:, 0].tolist(),
+           "source": source_section(hs, config)}
+    best = evals["best"]
+    _, src_gaits, src_fit = best["source"]
+    knowledge = [gait_knowledge(_take(src_gaits, s), config) for s in range(seeds)]
+    res["source"]["phases"] = [k["phases"].tolist() for k in knowledge]
+    res["source"]["phase_groups"] = [k["groups"].tolist() for k in knowledge]
+    res["best_gaits"] = {"source": gait_record(src_gaits, src_fit)}
+    if "target" in tasks:
+        ht = history["target"]
+        tb, sb = np.asarray(ht["best"]).T[:seeds], np.asarray(ht["best"]).T[seeds:]
+        tm, sm = np.asarray(ht["mean"]).T[:seeds], np.asarray(ht["mean"]).T[seeds:]
+        evals_target = np.asarray(ht["evaluations"])[:, 0].tolist()
+        source_cost = float(np.asarray(hs["evaluations"])[-1, 0]) * e.source_trials
+        m = metrics.transfer_metrics(tb, sb, evals_target, config.fitness.worst, e.threshold_frac, source_cost)
+        res["target"] = {"transfer": {"best": tb.tolist(), "mean": tm.tolist()},
+                         "scratch": {"best": sb.tolist(), "mean": sm.tolist()},
+                         "evaluations": evals_target, "failed": int(np.asarray(ht["failures"]).sum()),
+                         "failures": failures(ht)}
+        res["metrics"] = m
+        res["verdict"] = metrics.verdict(m)
+        for name in ("target_transfer", "target_scratch"):
+            _, g, f = best[name]
+            res["best_gaits"][name] = gait_record(g, f)
+        if "generalisation" in evals:
+            res["generalisation"] = generalisation_section(evals["generalisation"], tb[:, -1], sb[:, -1],
+                                                           terrain_seeds(config))
+        else:
+            res["generalisation"] = {}
+    if "fidelity" in evals:
+        res["fidelity"] = evals["fidelity"]
+    res["_knowledge"] = knowledge  # numpy, for the writers; removed before results.json
+    return res
+
+
+def _take(tree, i):
+    import jax
+
+    return jax.tree.map(lambda x: x[i], tree)
+
+
+def summary_table(res: dict) -> str:
+    """The printed summary: transfer metrics with intervals, effect sizes, exact and Holm p; generalisation;
+    fidelity; failures."""
+    lines = []
+    if "metrics" in res:
+        m, v = res["metrics"], res["verdict"]
+        rows = [("jumpstart", "fitness"), ("time_to_threshold", "evaluations saved"),
+                ("asymptotic", "fitness"), ("area_ratio", "ratio")]
+        lines += [f"{'metric':<18} {'mean':>9} {'95% CI (bootstrap)':>22} {'effect':>7} {'p exact':>8} {'p Holm':>7}"
+                  f" {'min p':>6}  verdict", "-" * 100]
+        for key, unit in rows:
+            x = m[key]
+            ci = f"[{x['ci95'][0]:.3f}, {x['ci95'][1]:.3f}]"
+            lines.append(f"{key:<18} {x['mean']:>9.3f} {ci:>22} {x['effect_size']:>7.2f} {x['p_value']:>8.3g} "
+                         f"{x['p_holm']:>7.3g} {x['min_p']:>6.3g}  {v[key]['says']} ({unit})")
+        tc = m["total_cost"]
+        lines.append(f"total cost (source's {tc['source_evaluations']:.0f} evaluations per seed counted): "
+                     f"time to threshold {tc['time_to_threshold']['mean']:.0f} evaluations saved "
+                     f"(p = {tc['time_to_threshold']['p_value']:.3g}), area ratio {tc['area_ratio']['mean']:.3f} "
+                     f"(p = {tc['area_ratio']['p_value']:.3g})")
+        lines.append(f"threshold: f >= {m['threshold']:.3f}; censored time-to-threshold runs: "
+                     f"{m['time_to_threshold']['censored']}")
+        if not any(v[k]["testable"] for k in v):
+            lines.append(f"NOTE: with {len(m['jumpstart']['per_seed'])} seeds no metric can reach p < 0.05 "
+                         "(exact test): this run can show a direction, not significance; use more seeds.")
+        g = res.get("generalisation") or {}
+        if g:
+            lines.append(f"generalisation to {len(g['terrain_seeds'])} unseen terrains: transfer "
+                         f"{g['transfer_mean']:.3f}, scratch {g['scratch_mean']:.3f} (p = {g['test']['p_value']:.3g})")
+    fid = res.get("fidelity")
+    if fid:
+        lines.append("fidelity (best gaits simulated again; drop = (GA - re-evaluated) / |GA|):")
+        for name, checks in fid.items():
+            if name == "overall":
+                continue
+            parts = [f"{c} median {checks[c]['median_drop']:+.1%} worst {checks[c]['worst_drop']:+.1%} "
+                     f"failed rollouts {checks[c]['failed_rollouts']}/{checks[c]['rollouts']}"
+                     for c in checks]
+            lines.append(f"  {name:<16} " + "; ".join(parts))
+    for task in ("source", "target"):
+        f = (res.get(task) or {}).get("failures")
+        if f:
+            causes = ", ".join(f"{c} {n}" for c, n in f["by_cause"].items() if n)
+            lines.append(f"{task} task: {100 * f['failed_share']:.1f}% of {f['rollouts']} rollouts failed"
+                         + (f" ({causes})" if causes else ""))
+    return "\n".join(lines)

@@ -1,0 +1,240 @@
+"""After the last generation: the best gaits simulated again (fidelity), on unseen terrains, and for videos.
+
+A gait's GA fitness is one (possibly lucky) evaluation among many; before a
+number is reported it gets a second look (:func:`fidelity_checks`):
+
+* ``other_backend``: the same evaluation (same sample count, fresh starts)
+  on the other simulator (MJX float32 against native float64);
+* ``converged``: native MuJoCo with a converged solver
+  (``FIDELITY_ITERATIONS`` Newton and line-search iterations) at half the
+  timestep;
+* ``fresh_starts``: ``experiment.fidelity_starts`` new perturbed starts per
+  gait on the run's own backend;
+* ``unseen_terrains`` (target gaits): the ``experiment.generalisation_terrains``
+  rough terrains the search never saw, ``fidelity_starts`` starts each.
+
+Every check reports, per gait, the GA fitness, the re-evaluated fitness,
+the relative drop ``(ga - re) / |ga|`` and the failed rollouts by cause,
+and a summary (median and worst drop, failures). Re-evaluations on the
+run's backend reuse one compiled program per terrain kind (starts are
+perturbed by a traced switch, gaits packed into the population's shape), so
+the report adds no MJX compilation.
+
+:func:`evaluate_run` also makes the rollouts the videos show: each is
+simulated once, natively, with its states recorded, scored by the same
+fitness, and rendered from exactly those states.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from mjx_hexapod.config import Config, override
+from mjx_hexapod.fitness import CAUSES, Fitness
+from mjx_hexapod.genome import Chromosome
+from mjx_hexapod.task import HexapodTask
+
+FIDELITY_ITERATIONS = 50
+CHECKS = ("other_backend", "converged", "fresh_starts", "unseen_terrains")
+
+
+def converged_config(config: Config) -> Config:
+    """The reference physics: half the timestep, a converged Newton solve."""
+    return override(config, {"control.timestep": config.control.timestep / 2,
+                             "control.solver_iterations": FIDELITY_ITERATIONS,
+                             "control.ls_iterations": FIDELITY_ITERATIONS})
+
+
+def relative_drop(ga, re) -> np.ndarray:
+    """``(ga - re) / |ga|``: how much of its GA fitness a gait loses when simulated again."""
+    ga, re = np.asarray(ga, float), np.asarray(re, float)
+    return (ga - re) / np.maximum(np.abs(ga), 1e-9)
+
+
+def _summary(ga, re, failures, rollouts) -> dict:
+    drop = relative_drop(ga, re)
+    return {"ga": [float(x) for x in ga], "re": [float(x) for x in re], "drop": [float(x) for x in drop],
+            "median_drop": float(np.median(drop)), "worst_drop": float(np.max(drop)),
+            "failed_rollouts": int(np.sum(failures)), "rollouts": int(rollouts),
+            "failed_gaits": int(np.sum(np.asarray(failures) > 0))}
+
+
+def _causes(fit: Fitness) -> dict:
+    return {c: int(np.sum(np.asarray(getattr(fit, c)))) for c in CAUSES}
+
+
+class PackedEvaluator:
+    """Evaluates any number of (gait, start-key) slots with one compiled program of a fixed shape.
+
+    The shape is ``[runs, population]`` (the task's own initial evaluation),
+    each slot evaluated with ``fitness.samples`` rollouts; ``perturb`` is a
+    traced switch, so perturbed and unperturbed calls share the program, and
+    so do tasks on other terrain seeds.
+    """
+
+    def __init__(self, runs: int, population: int, config: Config):
+        self.runs, self.population, self.config = runs, population, config
+        self.evaluate_runs = jax.jit(lambda task, pop, keys, perturb: jax.vmap(
+            lambda x, k: task.evaluate(x, k, perturb=perturb))(pop, keys))
+
+    def __call__(self, task: HexapodTask, gaits: Chromosome, copies: int, key, perturb: bool = True) -> Fitness:
+        """Fitness ``[G, copies]`` of every gait from ``copies`` starts (each of ``fitness.samples`` rollouts)."""
+        g = gaits.length.shape[0]
+        slots = self.runs * self.population
+        want = g * copies
+        order = np.arange(want) // copies  # slot -> gait
+        out = []
+        for start in range(0, want, slots):
+            idx = order[start:start + slots]
+            pad = np.concatenate([idx, np.zeros(slots - len(idx), int)])
+            pop = jax.tree.map(lambda x: jnp.asarray(np.asarray(x)[pad]).reshape((self.runs, self.population)
+                                                                                  + x.shape[1:]), gaits)
+            keys = jax.random.split(jax.random.fold_in(key, start), self.runs)
+            fit = self.evaluate_runs(task, pop, keys, jnp.float32(perturb))
+            out.append(jax.tree.map(lambda x: np.asarray(x).reshape(-1)[:len(idx)], fit))
+        fit = jax.tree.map(lambda *xs: np.concatenate(xs), *out)
+        return jax.tree.map(lambda x: x.reshape(g, copies), fit)
+
+
+def fidelity_checks(groups: dict, experiment, key) -> dict:
+    """The second look at every group of best gaits.
+
+    ``groups``: ``{name: (task name, Chromosome[G], ga_fitness[G])}`` with task
+    name "source" or "target". Returns ``{name: {check: summary}}`` plus an
+    ``"overall"`` summary of the backend and converged checks.
+    """
+    cfg = experiment.config
+    e = cfg.experiment
+    out: dict = {}
+    other = "native" if experiment.backend == "mjx" else "mjx"
+    conv_cfg = converged_config(cfg)
+    for gi, (name, (task_name, gaits, ga)) in enumerate(groups.items()):
+        k = jax.random.fold_in(key, gi)
+        ga = np.asarray(ga, float)
+        res = {}
+        for ci, (check, task, samples) in enumerate((
+                ("other_backend", experiment.task(task_name, backend=other), cfg.fitness.samples),
+                ("converged", experiment.task(task_name, backend="native", config=conv_cfg), cfg.fitness.samples))):
+            fit = task.evaluate(gaits, jax.random.fold_in(k, ci), samples=samples)
+            res[check] = {**_summary(ga, np.asarray(fit.total), np.asarray(fit.failures), len(ga) * samples),
+                          "causes": _causes(fit), "backend": task.backend,
+                          "timestep": task.config.control.timestep,
+                          "solver_iterations": task.config.control.solver_iterations}
+        packed = experiment.packed(task_name)
+        fresh = packed(experiment.task(task_name), gaits, e.fidelity_starts, jax.random.fold_in(k, 2))
+        res["fresh_starts"] = {**_summary(ga, fresh.total.mean(1), fresh.failures.sum(1),
+                                          fresh.total.size * cfg.fitness.samples),
+                               "causes": _causes(fresh), "starts": e.fidelity_starts}
+        if task_name == "target" and e.generalisation_terrains > 0:
+            rows = []
+            for j, ts in enumerate(terrain_seeds(cfg)):
+                rows.append(packed(experiment.task("target", terrain_seed=ts), gaits, e.fidelity_starts,
+                                   jax.random.fold_in(k, 10 + j)))
+            total = np.stack([r.total.mean(1) for r in rows], 1)  # [G, terrains]
+            fails = np.stack([r.failures.sum(1) for r in rows], 1)
+            res["unseen_terrains"] = {
+                **_summary(ga, total.mean(1), fails.sum(1), total.size * e.fidelity_starts * cfg.fitness.samples),
+                "per_terrain": total.tolist(), "terrain_seeds": terrain_seeds(cfg),
+                "causes": {c: int(sum(np.sum(getattr(r, c)) for r in rows)) for c in CAUSES}}
+        out[name] = res
+    drops = np.concatenate([np.asarray(out[n][c]["drop"]) for n in out for c in ("other_backend", "converged")])
+    fails = sum(out[n][c]["failed_gaits"] for n in out for c in ("other_backend", "converged"))
+    out["overall"] = {"median_drop": float(np.median(drops)), "worst_drop": float(np.max(drops)),
+                      "failed_gaits": int(fails), "checks": ["other_backend", "converged"]}
+    return out
+
+
+def terrain_seeds(config: Config) -> list[int]:
+    e = config.experiment
+    return [e.terrain_seed + 1 + i for i in range(e.generalisation_terrains)]
+
+
+def generalisation(experiment, gaits: Chromosome, key) -> np.ndarray:
+    """Fitness ``[G, terrains]`` of target gaits on the unseen terrains (``fidelity_starts`` perturbed starts)."""
+    e = experiment.config.experiment
+    packed = experiment.packed("target")
+    rows = [packed(experiment.task("target", terrain_seed=ts), gaits, e.fidelity_starts, jax.random.fold_in(key, j))
+            for j, ts in enumerate(terrain_seeds(experiment.config))]
+    return np.stack([r.total.mean(1) for r in rows], 1)
+
+
+@dataclasses.dataclass
+class VideoRollout:
+    """One recorded rollout: ``qpos[R, nq]`` frames every ``record_every`` steps, its torso path and fitness."""
+
+    task: HexapodTask
+    qpos: np.ndarray
+    body_pos: np.ndarray
+    fitness: float
+    failed: bool
+    causes: dict
+
+
+def video_rollout(task: HexapodTask, gait: Chromosome) -> VideoRollout:
+    """The unperturbed rollout of ``gait`` on a native task, states recorded (the video shows exactly it)."""
+    traj, per = task.trajectories(jax.tree.map(lambda x: x[None], gait), samples=1, record_qpos=True)
+    causes = {c: int(np.asarray(getattr(per, c))[0, 0]) for c in CAUSES}
+    return VideoRollout(task, np.asarray(traj.qpos[0, 0]), np.asarray(traj.body_pos[0, 0]),
+                        float(np.asarray(per.total)[0, 0]), bool(sum(causes.values())), causes)
+
+
+def best_gaits(experiment) -> dict:
+    """``{name: (task name, Chromosome[G], GA fitness[G])}``: each seed's best source gait (best trial),
+    each target run's best gait (transfer runs then scratch runs)."""
+    cfg = experiment.config
+    e = cfg.experiment
+    out = {}
+    src = experiment.states["source"]
+    fit = np.asarray(src.fitness).max(-1).reshape(e.seeds, e.source_trials)
+    trial = fit.argmax(1)
+    best = experiment.best_of("source")
+    idx = np.arange(e.seeds) * e.source_trials + trial
+    out["source"] = ("source", jax.tree.map(lambda x: x[idx], best), fit.max(1))
+    if experiment.states["target"] is not None:
+        tbest = experiment.best_of("target")
+        tfit = np.asarray(experiment.states["target"].fitness).max(-1)
+        s = e.seeds
+        out["target_transfer"] = ("target", jax.tree.map(lambda x: x[:s], tbest), tfit[:s])
+        out["target_scratch"] = ("target", jax.tree.map(lambda x: x[s:], tbest), tfit[s:])
+    return out
+
+
+def evaluate_run(experiment) -> dict:
+    """Every simulation the report needs, after the search: returns a dict of plain arrays and records."""
+    cfg = experiment.config
+    e = cfg.experiment
+    key = jax.random.fold_in(jax.random.key(e.terrain_seed), 99)
+    groups = best_gaits(experiment)
+    out = {"best": {n: (t, jax.tree.map(np.asarray, g), np.asarray(f)) for n, (t, g, f) in groups.items()}}
+    if e.fidelity:
+        out["fidelity"] = fidelity_checks(groups, experiment, jax.random.fold_in(key, 1))
+    if "target" in experiment.tasks and e.generalisation_terrains > 0:
+        fid = out.get("fidelity")
+        if fid is not None:
+            out["generalisation"] = {n: np.asarray(fid[n]["unseen_terrains"]["per_terrain"])
+                                     for n in ("target_transfer", "target_scratch")}
+        else:
+            both = jax.tree.map(lambda a, b: jnp.concatenate([a, b]), groups["target_transfer"][1],
+                                groups["target_scratch"][1])
+            g = generalisation(experiment, both, jax.random.fold_in(key, 2))
+            out["generalisation"] = {"target_transfer": g[:e.seeds], "target_scratch": g[e.seeds:]}
+    if e.video:
+        out["videos"] = {}
+        for name, (task_name, gaits, fit) in groups.items():
+            if name == "target_scratch" and "target_transfer" in out["videos"]:
+                continue
+            if name.startswith("target"):
+                both = np.concatenate([groups["target_transfer"][2], groups["target_scratch"][2]])
+                i = int(np.argmax(both))
+                name = "target_transfer" if i < e.seeds else "target_scratch"
+                task_name, gaits, fit = groups[name]
+                i = i % e.seeds
+            else:
+                i = int(np.argmax(fit))
+            gait = jax.tree.map(lambda x: x[i], gaits)
+            out["videos"][name] = (i, float(fit[i]), video_rollout(experiment.task(task_name, backend="native"), gait))
+    return out

@@ -1,0 +1,437 @@
+"""The paper's experiment as a pipeline: source task, transfer, target task, evaluation, in compiled blocks.
+
+Stages (each a function over states, :mod:`mjx_hexapod.evolution`):
+
+1. **source**: ``seeds x source_trials`` MGG runs on flat ground;
+2. **transfer**: the features of every run's best gait (or the tripod's,
+   ``transfer.source="tripod"``);
+3. **target**: per seed, a run from the transferred population and a run
+   from scratch on rough ground, paired (the same random individuals);
+4. **evaluation** (:mod:`mjx_hexapod.evaluation`): the best gaits
+   re-evaluated (fidelity), on unseen terrains, and the rollouts shown in
+   the videos;
+5. **analysis** (:mod:`mjx_hexapod.analysis`, pure) and **writers**
+   (:mod:`mjx_hexapod.writers`: results.json, figures, tables, videos).
+
+:class:`Experiment` drives them over a :class:`~mjx_hexapod.store.RunStore`:
+every task advances all its runs together in compiled chunks of
+generations (one ``lax.scan`` each, the task passed in as an argument);
+between chunks Python only draws the progress bar, and at block ends
+writes a metrics row and a checkpoint. Keys derive from the seed index and
+the generation, so a resumed run continues bit-identically.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import signal
+import sys
+import threading
+import time
+from pathlib import Path
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from mjx_hexapod import evolution
+from mjx_hexapod import features as feat
+from mjx_hexapod.config import Config
+from mjx_hexapod.fitness import CAUSES
+from mjx_hexapod.gaits import tripod_gait
+from mjx_hexapod.genome import Chromosome
+from mjx_hexapod.operators import init_population
+from mjx_hexapod.store import RunFolderError, RunStore
+from mjx_hexapod.task import HexapodTask, resolve_backend
+from mjx_hexapod.transfer import initial_population
+
+TASKS = ("source", "target")
+
+
+class Interrupted(RuntimeError):
+    """SIGINT arrived; the current chunk finished and a checkpoint was saved."""
+
+
+# ------------------------------------------------------------------ pure stages
+
+
+def source_keys(config: Config) -> jax.Array:
+    """``[seeds * source_trials]`` keys: seed ``s``, trial ``t`` at index ``s * trials + t``."""
+    e = config.experiment
+    return jnp.stack([jax.random.fold_in(jax.random.fold_in(jax.random.key(s), 1), t)
+                      for s in range(e.seeds) for t in range(e.source_trials)])
+
+
+def target_keys(config: Config) -> jax.Array:
+    """``[seeds]`` keys, shared by the transfer and scratch runs of a seed (paired design)."""
+    return jnp.stack([jax.random.fold_in(jax.random.key(s), 2) for s in range(config.experiment.seeds)])
+
+
+def n_runs(task: str, config: Config) -> int:
+    e = config.experiment
+    return e.seeds * e.source_trials if task == "source" else 2 * e.seeds
+
+
+def source_populations(config: Config):
+    """``(keys [R], populations None)``: source runs start from random populations."""
+    return source_keys(config), None
+
+
+def target_populations(features, config: Config):
+    """``(keys [2 * seeds], Chromosome[2 * seeds, P])``: transferred runs first, then scratch runs.
+
+    ``features [seeds, trials, F]``. A seed's two runs share their key and
+    their random individuals; the transfer run has ``n_transfer`` of them
+    replaced by transferred ones.
+    """
+    keys = target_keys(config)
+    k_pop = jax.vmap(lambda k: jax.random.split(k)[0])(keys)
+    f = jnp.asarray(features)
+    transfer_pop = jax.vmap(lambda fs, k: initial_population(fs, k, config))(f, k_pop)
+    scratch_pop = jax.vmap(lambda k: init_population(k, config))(k_pop)
+    pop = jax.tree.map(lambda a, b: jnp.concatenate([a, b], 0), transfer_pop, scratch_pop)
+    return jnp.concatenate([keys, keys], 0), pop
+
+
+def knowledge_features(best_source: Chromosome, config: Config):
+    """Features ``[seeds, trials, F]`` of the best source gaits (``transfer.source="ga"``) or of the tripod."""
+    e = config.experiment
+    if config.transfer.source == "tripod":
+        one = feat.gait_features(tripod_gait(config), config)
+        return jnp.broadcast_to(one, (e.seeds, e.source_trials, one.shape[0]))
+    return feat.batch_features(best_source, config).reshape(e.seeds, e.source_trials, -1)
+
+
+def history_template(task: str, config: Config, generations: int) -> dict:
+    """Shapes of a task's history (one row per generation, generation 0 included), from ``jax.eval_shape``."""
+    r = n_runs(task, config)
+    pop = jax.ShapeDtypeStruct((r, config.mgg.population, config.mgg.padded_postures, 18), jnp.float32)
+    length = jax.ShapeDtypeStruct((r, config.mgg.population), jnp.int32)
+
+    def one(p, n):
+        st = jax.eval_shape(lambda: _state_template(config, r))
+        return evolution.stats(dataclasses.replace(st, mgg=dataclasses.replace(
+            st.mgg, population=Chromosome(p, n))), jnp.zeros((r, len(CAUSES)), jnp.int32), 0, config)
+
+    st = jax.eval_shape(one, pop, length)
+    return {k: jax.ShapeDtypeStruct((generations + 1,) + v.shape, v.dtype) for k, v in vars(st).items()}
+
+
+def _state_template(config: Config, r: int):
+    strategy = evolution.make_strategy(config)
+    pop = jax.vmap(lambda k: init_population(k, config))(jax.random.split(jax.random.key(0), r))
+    fit = jnp.zeros((r, config.mgg.population), jnp.float32)
+    mgg = jax.vmap(lambda p, f: strategy.init(None, p, f))(pop, fit)
+    return evolution.RunsState(mgg=mgg, key=evolution.run_keys(jax.random.split(jax.random.key(0), r)),
+                               failures=jnp.zeros((r, len(CAUSES)), jnp.int32))
+
+
+def state_template(task: str, config: Config):
+    """Shapes of a task's :class:`~mjx_hexapod.evolution.RunsState`, from ``jax.eval_shape``."""
+    return jax.eval_shape(lambda: _state_template(config, n_runs(task, config)))
+
+
+def chunk_length(block: int) -> int:
+    """Generations per compiled chunk: the largest divisor of ``block`` up to 10 (progress every chunk)."""
+    return max(d for d in range(1, min(block, 10) + 1) if block % d == 0)
+
+
+# ------------------------------------------------------------------ the driver
+
+
+class _Progress:
+    """One bar for the whole run (both tasks), updated after every chunk."""
+
+    def __init__(self, total: int, enabled: bool, config: Config):
+        self.bar = None
+        self.config = config
+        if enabled:
+            from tqdm.auto import tqdm
+
+            self.bar = tqdm(total=total, unit="gen", dynamic_ncols=True, file=sys.stderr,
+                            desc="source (flat)")
+
+    def update(self, task: str, terrain: str, done_total: int, best_max: float, best_mean: float,
+               fail_frac: float, evals_per_s: float) -> None:
+        if self.bar is None:
+            return
+        self.bar.set_description(f"{task} ({terrain})")
+        self.bar.set_postfix_str(f"best max over runs {best_max:.3f}, mean over runs {best_mean:.3f}, "
+                                 f"failed {100 * fail_frac:.0f}%, {evals_per_s:.0f} evals/s", refresh=False)
+        self.bar.update(done_total - self.bar.n)
+
+    def close(self) -> None:
+        if self.bar is not None:
+            self.bar.close()
+
+
+class Experiment:
+    """A run folder and the state of its tasks; :meth:`create` or :meth:`resume` it, then :meth:`execute`."""
+
+    def __init__(self, store: RunStore, backend: str, progress: bool = True, log=print):
+        self.store = store
+        self.config = store.config
+        self.backend = resolve_backend(backend)
+        self.tasks = tuple(store.meta.get("tasks", TASKS))
+        self.progress = progress
+        self.log = log
+        e = self.config.experiment
+        self.generations = {"source": e.generations, "target": e.target_generations}
+        self.states: dict = {t: None for t in TASKS}
+        self.history: dict = {t: None for t in TASKS}
+        self.features = None
+        self._tasks: dict = {}
+        self._chunks: dict = {}
+        self._packed: dict = {}
+        self._interrupt = False
+        self._seconds_per_gen = None
+        self.timings: dict = {}
+
+    # ----------------------------------------------------------- folder
+    @classmethod
+    def create(cls, out, config: Config, backend: str = "auto", tasks=TASKS, **kw) -> "Experiment":
+        if set(tasks) - set(TASKS) or "source" not in tasks:
+            raise ValueError(f"tasks={tasks!r}: allowed ('source',) or ('source', 'target')")
+        backend = resolve_backend(backend)
+        store = RunStore.create(out, config, backend, tasks, str(jax.devices()[0]))
+        return cls(store, backend, **kw)
+
+    @classmethod
+    def resume(cls, out, backend: str | None = None, allow_version_change: bool = False, **kw) -> "Experiment":
+        store = RunStore.open(out)
+        stored = store.meta.get("backend")
+        if backend not in (None, "auto") and resolve_backend(backend) != stored:
+            raise RunFolderError(f"--resume {out}: the run used backend {stored!r}, not {backend!r}; "
+                                 "a resumed run must use the same backend to stay identical")
+        diff = store.version_differences()
+        if diff and not allow_version_change:
+            named = ", ".join(f"{k}: run {a} vs installed {b}" for k, (a, b) in diff.items())
+            raise RunFolderError(f"--resume {out}: package versions differ ({named}); pass "
+                                 "--allow-version-change to continue anyway (results may not be identical)")
+        exp = cls(store, stored, **kw)
+        exp.restore()
+        return exp
+
+    @property
+    def out(self) -> Path:
+        return self.store.path
+
+    # -------------------------------------------------------------- tasks
+    def task(self, name: str, terrain_seed: int | None = None, backend: str | None = None,
+             config: Config | None = None) -> HexapodTask:
+        """The :class:`HexapodTask` of ``name`` ("source" flat, "target" rough), built once."""
+        terrain = "flat" if name == "source" else "rough"
+        seed = self.config.experiment.terrain_seed if terrain_seed is None else terrain_seed
+        key = (terrain, seed if terrain == "rough" else 0, backend or self.backend, config or self.config)
+        if key not in self._tasks:
+            self._tasks[key] = HexapodTask(terrain, key[1], key[3], key[2])
+        return self._tasks[key]
+
+    def packed(self, name: str):
+        """The task's one compiled evaluation program of shape ``[runs, population]`` (see
+        :class:`~mjx_hexapod.evaluation.PackedEvaluator`): initial populations and the report share it."""
+        if name not in self._packed:
+            from mjx_hexapod.evaluation import PackedEvaluator
+
+            self._packed[name] = PackedEvaluator(n_runs(name, self.config), self.config.mgg.population, self.config)
+        return self._packed[name]
+
+    def _chunk_fn(self, n: int):
+        if n not in self._chunks:
+            config = self.config
+
+            def chunk(state, task, params):
+                return evolution.run_block(state, task.evaluate, params, n, config)
+
+            self._chunks[n] = jax.jit(chunk, donate_argnums=0)
+        return self._chunks[n]
+
+    # -------------------------------------------------------- checkpoints
+    def _step(self) -> int:
+        """Monotonic checkpoint step: generations done over both tasks."""
+        done = 0
+        for t in TASKS:
+            if self.states[t] is not None:
+                done += int(np.asarray(self.states[t].generation).max()) + (1 if t == "target" else 0)
+        return done
+
+    def _tree(self) -> dict:
+        tree = {"stage": np.asarray(0 if self.states["target"] is None else 1, np.int32)}
+        for t in TASKS:
+            if self.states[t] is not None:
+                tree[t] = {"state": jax.tree.map(np.asarray, self.states[t]),
+                           "history": {k: np.asarray(v) for k, v in self.history[t].items()}}
+        if self.features is not None:
+            tree["features"] = np.asarray(self.features)
+        return tree
+
+    def _template(self, stage: int) -> dict:
+        tree = {"stage": jax.ShapeDtypeStruct((), jnp.int32)}
+        for t in TASKS[: stage + 1]:
+            tree[t] = {"state": state_template(t, self.config),
+                       "history": history_template(t, self.config, self.generations[t])}
+        if stage >= 1:
+            e = self.config.experiment
+            tree["features"] = jax.ShapeDtypeStruct((e.seeds, e.source_trials, feat.n_features(self.config)),
+                                                    jnp.float32)
+        return tree
+
+    def save(self) -> None:
+        self.store.save(self._step(), self._tree())
+
+    def restore(self) -> None:
+        """Load the newest complete checkpoint; fall back to older ones if it is unreadable."""
+        found = self.store.restore_latest([self._template(1), self._template(0)], log=self.log)
+        if found is None:
+            self.log(f"no complete checkpoint in {self.out}: starting the run from the beginning")
+            self.store.drop_metrics()
+            return
+        step, tree = found
+        for t in TASKS:
+            if t in tree:
+                self.states[t] = jax.tree.map(jnp.asarray, tree[t]["state"])
+                self.history[t] = {k: np.array(v) for k, v in tree[t]["history"].items()}
+        self.features = np.asarray(tree["features"]) if "features" in tree else None
+
+        def keep(row):
+            st = self.states.get(row.get("task"))
+            return st is not None and row["generation"] <= int(np.asarray(st.generation).max())
+
+        self.store.keep_metrics(keep)
+        done = ", ".join(f"{t} generation {int(np.asarray(self.states[t].generation).max())}"
+                         for t in TASKS if self.states[t] is not None)
+        self.log(f"resumed {self.out} from checkpoint {step} ({done})")
+
+    # ---------------------------------------------------------- execution
+    def _init_task(self, name: str) -> None:
+        task = self.task(name)
+        if name == "source":
+            keys, pop = source_populations(self.config)
+        else:
+            keys, pop = target_populations(self.features, self.config)
+        t0 = time.time()
+        k_run, pop, k_eval = evolution.initial_keys(keys, self.config, pop)
+        fit = self.packed(name).evaluate_runs(task, pop, k_eval, jnp.float32(self.config.fitness.samples > 1))
+        state = evolution.init_from_fitness(k_run, pop, fit, self.config)
+        hist = {}
+        for k, spec in history_template(name, self.config, self.generations[name]).items():
+            hist[k] = np.zeros(spec.shape, spec.dtype)
+        s0 = evolution.stats(state, state.failures, self.config.mgg.population * self.config.fitness.samples,
+                             self.config)
+        for k in hist:
+            hist[k][0] = np.asarray(getattr(s0, k))
+        self.states[name], self.history[name] = state, hist
+        self.timings[f"{name}_init_s"] = round(time.time() - t0, 3)
+        self._write_row(name, 0)
+
+    def _write_row(self, name: str, gen: int) -> None:
+        h = self.history[name]
+        fails = h["failures"][gen].sum(0)
+        row = {"task": name, "generation": gen, "evaluations": int(h["evaluations"][gen].max()),
+               "best": [round(float(x), 6) for x in h["best"][gen]],
+               "mean": [round(float(x), 6) for x in h["mean"][gen]],
+               "failed": {c: int(v) for c, v in zip(CAUSES, fails)},
+               "samples": int(h["samples"][gen].sum()), "time": round(time.time(), 3)}
+        if name == "target":
+            s = self.config.experiment.seeds
+            row["transfer_best"], row["scratch_best"] = row["best"][:s], row["best"][s:]
+        self.store.append_metrics(row)
+
+    def _run_task(self, name: str, bar: _Progress, offset: int) -> None:
+        e = self.config.experiment
+        gens = self.generations[name]
+        if self.states[name] is None:
+            self._init_task(name)
+        task = self.task(name)
+        params = evolution.make_strategy(self.config).default_params
+        done = int(np.asarray(self.states[name].generation).max())
+        next_ckpt = (done // e.checkpoint_every + 1) * e.checkpoint_every
+        chunk = chunk_length(e.block)
+        t_task = time.time()
+        evals0 = int(self.history[name]["evaluations"][done].sum())
+        while done < gens:
+            block_end = min((done // e.block + 1) * e.block, gens)
+            while done < block_end:
+                n = min(chunk, block_end - done)
+                t0 = time.time()
+                state, st = self._chunk_fn(n)(self.states[name], task, params)
+                st = jax.tree.map(np.asarray, st)
+                self.states[name] = state
+                for k in self.history[name]:
+                    self.history[name][k][done + 1:done + 1 + n] = getattr(st, k)
+                done += n
+                self._seconds_per_gen = (time.time() - t0) / n
+                h = self.history[name]
+                fails = h["failures"][done].sum() / max(int(h["samples"][done].sum()), 1)
+                evals = int(h["evaluations"][done].sum()) - evals0
+                bar.update(name, task.terrain, offset + done, float(h["best"][done].max()),
+                           float(h["best"][done].mean()), fails, evals / max(time.time() - t_task, 1e-9))
+                if self._interrupt:
+                    break
+            self._write_row(name, done)
+            if done >= next_ckpt or done == gens or self._interrupt:
+                self.save()
+                next_ckpt = (done // e.checkpoint_every + 1) * e.checkpoint_every
+            if self._interrupt:
+                self.store.wait()
+                raise Interrupted(f"interrupted at {name} generation {done}; checkpoint saved. "
+                                  f"Resume with: python experiments/transfer.py --resume {self.out}")
+        self.timings[f"{name}_s"] = round(time.time() - t_task, 3)
+
+    def best_of(self, name: str) -> Chromosome:
+        """Best individual of every run of ``name``, ``Chromosome[R]``."""
+        return evolution.best_individuals(self.states[name])
+
+    def _on_sigint(self, signum, frame) -> None:
+        if self._interrupt:  # a second Ctrl-C: stop at once (the last checkpoint stays)
+            raise KeyboardInterrupt
+        self._interrupt = True
+        chunk = chunk_length(self.config.experiment.block)
+        eta = f"about {math.ceil(self._seconds_per_gen * chunk)} s" if self._seconds_per_gen else "a moment"
+        self.log(f"\nSIGINT: finishing the current chunk of {chunk} generations ({eta}), then saving a "
+                 "checkpoint; press Ctrl-C again to stop at once")
+
+    def execute(self, handle_sigint: bool = True) -> dict:
+        """Run (or continue) every stage; returns the results dict (also written as results.json)."""
+        from mjx_hexapod import analysis, evaluation, writers
+
+        old = signal.signal(signal.SIGINT, self._on_sigint) if handle_sigint and \
+            threading.current_thread() is threading.main_thread() else None
+        total = sum(self.generations[t] for t in self.tasks)
+        bar = _Progress(total, self.progress, self.config)
+        t_all = time.time()
+        try:
+            bar.update("source", "flat", int(np.asarray(self.states["source"].generation).max())
+                       if self.states["source"] is not None else 0, float("nan"), float("nan"), 0.0, 0.0)
+            self._run_task("source", bar, 0)
+            if "target" in self.tasks:
+                if self.features is None:
+                    t0 = time.time()
+                    self.features = np.asarray(knowledge_features(self.best_of("source"), self.config))
+                    self.timings["transfer_s"] = round(time.time() - t0, 3)
+                self._run_task("target", bar, self.generations["source"])
+        finally:
+            bar.close()
+            if old is not None:
+                signal.signal(signal.SIGINT, old)
+        t0 = time.time()
+        evals = evaluation.evaluate_run(self)
+        self.timings["evaluation_s"] = round(time.time() - t0, 3)
+        t0 = time.time()
+        results = analysis.results(self.history, self.config, self.tasks, evals, self.backend)
+        results["timings"] = self.timings
+        writers.write_all(self, results, evals)
+        self.timings["report_s"] = round(time.time() - t0, 3)
+        self.timings["total_s"] = round(time.time() - t_all, 3)
+        self.store.write_json("results.json", results)
+        self.store.close()
+        return results
+
+
+def default_out(root: str = "runs") -> Path:
+    return Path(root) / time.strftime("%Y%m%d-%H%M%S")
+
+
+__all__ = ["Experiment", "Interrupted", "RunFolderError", "default_out", "source_keys", "target_keys",
+           "target_populations", "knowledge_features", "state_template", "history_template"]
