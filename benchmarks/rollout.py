@@ -1,34 +1,47 @@
-"""Rollout throughput of both backends: physics steps per second, flat and rough terrain.
+"""Rollout throughput of both backends: physics steps per second, flat and rough terrain, batch sweeps.
 
-    python benchmarks/rollout.py --batches 16 64 --native-batches 16 64
-    python benchmarks/rollout.py --batches 256 1024 4096 --representations boxes hfield   # on a GPU
+    python benchmarks/rollout.py --batches 16 64 --native-batches 16 64                    # a CPU
+    python benchmarks/rollout.py --batches 1024 4096 16384 32768 --native-batches 1024      # a GPU
+    python benchmarks/rollout.py --batches 4096 --collision window all --profile            # window vs every block
 
-Each row: warm-up call (compile) first, then the median of --repeats timed
-calls with block_until_ready. Diverged rollouts are counted and excluded
-from the throughput (a diverged native rollout stops working and would
-inflate it). Prints a Markdown table and, with --json, writes the rows.
+Each row: a warm-up call (compile, reported as ``first call s``), then the
+median of ``--repeats`` timed calls with ``block_until_ready``. Failed
+rollouts are counted and left out of the throughput (a diverged native
+rollout stops working and would inflate it). ``--set section.field=value``
+changes the physics (e.g. ``--set control.solver_iterations=1``) to compare
+settings in one command. ``--profile`` times the parts of one MJX physics
+step (kinematics, collision, constraint solve, rest) on a batch. Prints a
+Markdown table and, with ``--json``, writes the rows.
 """
 
 import argparse
-import dataclasses
 import json
 import sys
 import time
 
 import mjx_hexapod  # noqa: F401  (CPU hang guard before jax)
 import jax
+import jax.numpy as jnp
 import numpy as np
 
-from mjx_hexapod import fitness, genome, mgg, rollout, terrain
-from mjx_hexapod.config import DEFAULT
+from mjx_hexapod import operators, rollout
+from mjx_hexapod.config import DEFAULT, override
+from mjx_hexapod.genome import Chromosome
+from mjx_hexapod.task import HexapodTask
+
+
+def population(batch, config):
+    pop = operators.init_population(jax.random.key(batch), config, n=min(batch, 4096))
+    reps = -(-batch // pop.length.shape[0])
+    return jax.tree.map(lambda x: jnp.concatenate([x] * reps)[:batch], pop)
 
 
 def bench(backend, terrain_name, batch, config, repeats):
-    pop = mgg.init_population(jax.random.key(batch), config)
-    reps = -(-batch // pop.length.shape[0])
-    chrom = jax.tree.map(lambda x: np.concatenate([np.asarray(x)] * reps)[:batch], pop)
-    chrom = genome.Chromosome(jax.numpy.asarray(chrom.postures), jax.numpy.asarray(chrom.length))
-    run = lambda: jax.block_until_ready(rollout.rollout(chrom, terrain_name, 0, backend, config))
+    task = HexapodTask(terrain_name, 0, config, backend)
+    chrom = population(batch, config)
+    off = jnp.zeros((batch, 3), jnp.float32)
+    fn = jax.jit(lambda t, c, o: t.rollout(c, o)) if backend == "mjx" else (lambda t, c, o: t.rollout(c, o))
+    run = lambda: jax.block_until_ready(fn(task, chrom, off))
     t0 = time.perf_counter()
     traj = run()
     first = time.perf_counter() - t0
@@ -37,13 +50,64 @@ def bench(backend, terrain_name, batch, config, repeats):
         t0 = time.perf_counter()
         traj = run()
         times.append(time.perf_counter() - t0)
-    f = fitness.fitness(traj, config, terrain.area_half_width(config) if terrain_name == "rough" else np.inf)
-    bad = int(np.sum(np.asarray(f.failed)))
+    from mjx_hexapod.fitness import fitness
+
+    f = fitness(jax.tree.map(np.asarray, traj), config, task.area_half_width, task.launch_height)
+    bad = int(np.sum(np.asarray(f.failures)))
     med = float(np.median(times))
-    healthy = batch - bad
-    return {"backend": backend, "terrain": terrain_name, "representation": config.terrain.representation,
-            "batch": batch, "steps": config.total_steps, "first_call_s": round(first, 2), "median_s": round(med, 4),
-            "steps_per_s": healthy * config.total_steps / med, "failed": bad}
+    return {"backend": backend, "terrain": terrain_name, "collision": config.terrain.mjx_collision, "batch": batch,
+            "steps": config.total_steps, "first_call_s": round(first, 2), "median_s": round(med, 4),
+            "steps_per_s": (batch - bad) * config.total_steps / med, "failed": bad,
+            "solver_iterations": config.control.solver_iterations, "ls_iterations": config.control.ls_iterations,
+            "timestep": config.control.timestep}
+
+
+def profile(terrain_name, batch, config, repeats=5):
+    """Time the parts of one MJX step on ``batch`` states after a short settle: returns ms per part."""
+    from mujoco.mjx._src import collision_driver, constraint, forward, smooth, solver
+
+    task = HexapodTask(terrain_name, 0, config, "mjx")
+    mx, ground = task.mx, task.ground
+    chrom = population(batch, config)
+    qpos = jnp.broadcast_to(task.qpos0, (batch, task.qpos0.shape[0]))
+    from mujoco import mjx
+
+    d = jax.vmap(lambda q: mjx.make_data(mx).replace(qpos=q))(qpos)
+    if ground.table is not None:
+        d = jax.vmap(lambda x: mjx.kinematics(mx, x))(d)
+    place = (lambda x: rollout._place_proxies(mx, ground, x, config)) if ground.table is not None else (lambda x: mx)
+    step = jax.jit(jax.vmap(lambda x: mjx.step(place(x), x)))
+    for _ in range(50):
+        d = step(d)
+    parts = {
+        "place proxies": jax.jit(jax.vmap(lambda x: place(x).geom_pos)),
+        "kinematics+com": jax.jit(jax.vmap(lambda x: smooth.com_pos(place(x), smooth.kinematics(place(x), x)))),
+        "collision": jax.jit(jax.vmap(lambda x: collision_driver.collision(place(x), smooth.kinematics(place(x), x)))),
+        "forward (no solve)": jax.jit(jax.vmap(lambda x: forward.fwd_acceleration(place(x), forward.fwd_velocity(
+            place(x), forward.fwd_position(place(x), x))))),
+        "constraint + solve": jax.jit(jax.vmap(lambda x: solver.solve(place(x), constraint.make_constraint(
+            place(x), forward.fwd_acceleration(place(x), forward.fwd_velocity(place(x), forward.fwd_position(place(x), x))))))),
+        "whole step": step,
+    }
+    out = {}
+    for name, fn in parts.items():
+        jax.block_until_ready(fn(d))
+        times = []
+        for _ in range(repeats):
+            t0 = time.perf_counter()
+            jax.block_until_ready(fn(d))
+            times.append(time.perf_counter() - t0)
+        out[name] = 1e3 * float(np.median(times))
+    del chrom
+    return out
+
+
+def parse_sets(items):
+    out = {}
+    for item in items or []:
+        k, _, v = item.partition("=")
+        out[k] = json.loads(v)
+    return out
 
 
 def main():
@@ -51,33 +115,41 @@ def main():
     p.add_argument("--batches", type=int, nargs="*", default=[16, 64], help="MJX batch sizes")
     p.add_argument("--native-batches", type=int, nargs="*", default=[16, 64], help="native batch sizes")
     p.add_argument("--terrains", nargs="*", default=["flat", "rough"])
-    p.add_argument("--representations", nargs="*", default=["boxes"], help="rough terrain: boxes and/or hfield")
+    p.add_argument("--collision", nargs="*", default=["window"], help="rough terrain on MJX: window and/or all")
     p.add_argument("--episode-time", type=float, default=1.0, help="seconds of walking per rollout")
-    p.add_argument("--solver-iterations", type=int, default=DEFAULT.control.solver_iterations)
-    p.add_argument("--ls-iterations", type=int, default=DEFAULT.control.ls_iterations)
+    p.add_argument("--set", nargs="*", default=[], metavar="FIELD=VALUE", help="config overrides (JSON values)")
     p.add_argument("--repeats", type=int, default=3)
+    p.add_argument("--profile", action="store_true", help="also time the parts of one MJX step")
     p.add_argument("--json", default=None, help="also write the rows to this file")
     a = p.parse_args()
+    base = override(DEFAULT, {"control.episode_time": a.episode_time, "control.settle_time": 0.2, **parse_sets(a.set)})
     rows = []
-    print(f"device: {jax.devices()[0]}", flush=True)
-    print("| backend | terrain | repr | batch | steps/s | median s | first call s | failed |", flush=True)
+    print(f"device: {jax.devices()[0]}; settings: {parse_sets(a.set) or 'defaults'}", flush=True)
+    print("| backend | terrain | collision | batch | steps/s | median s | first call s | failed |", flush=True)
     print("|---|---|---|---:|---:|---:|---:|---:|", flush=True)
     for terrain_name in a.terrains:
-        reprs = a.representations if terrain_name == "rough" else ["-"]
-        for rep in reprs:
-            cfg = DEFAULT.replace(
-                control=dataclasses.replace(DEFAULT.control, episode_time=a.episode_time, settle_time=0.2,
-                                            solver_iterations=a.solver_iterations, ls_iterations=a.ls_iterations),
-                terrain=dataclasses.replace(DEFAULT.terrain, representation=rep if rep != "-" else "boxes"))
-            for backend, batches in (("native", a.native_batches), ("mjx", a.batches)):
+        kinds = a.collision if terrain_name == "rough" else ["-"]
+        for kind in kinds:
+            cfg = base if kind == "-" else override(base, {"terrain.mjx_collision": kind})
+            for backend, batches in (("native", a.native_batches if kind in ("-", kinds[0]) else []),
+                                     ("mjx", a.batches)):
                 for b in batches:
                     r = bench(backend, terrain_name, b, cfg, a.repeats)
                     rows.append(r)
-                    print(f"| {backend} | {terrain_name} | {rep} | {b} | {r['steps_per_s']:,.0f} | {r['median_s']} | "
-                          f"{r['first_call_s']} | {r['failed']} |", flush=True)
+                    print(f"| {backend} | {terrain_name} | {kind if backend == 'mjx' else 'full'} | {b} | "
+                          f"{r['steps_per_s']:,.0f} | {r['median_s']} | {r['first_call_s']} | {r['failed']} |",
+                          flush=True)
                     if a.json:
                         with open(a.json, "w") as fh:
                             json.dump(rows, fh, indent=1)
+            if a.profile and a.batches:
+                prof = profile(terrain_name, a.batches[0], cfg)
+                rows.append({"profile": terrain_name, "collision": kind, "batch": a.batches[0], "ms": prof})
+                print(f"profile {terrain_name}/{kind} batch {a.batches[0]}: " +
+                      ", ".join(f"{k} {v:.2f} ms" for k, v in prof.items()), flush=True)
+    if a.json:
+        with open(a.json, "w") as fh:
+            json.dump(rows, fh, indent=1)
     return 0
 
 

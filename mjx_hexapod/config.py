@@ -58,10 +58,12 @@ class TerrainConfig:
 
     blocks_per_side: int = F(20, "blocks per side of the grid (20 x 20 = 400, the paper)")
     block_size_frac: tuple = F((0.10, 0.20), "block side range as a fraction of robot.body_length")
-    block_height: tuple = F((0.01, 0.025), "block height range [m]")
+    block_height: tuple = F((0.03, 0.06), "block height range [m]: 10-20% of the 0.30 m body, the paper's "
+                                          "block size (docs/design.md: the terrain sweep)")
     grid_pitch: float = F(0.15, "distance between block centres [m]")
-    tiles: int = F(3, "copies of the block grid per side (odd); the ground repeats, so a robot that "
-                      "walks off the 400 blocks meets the same blocks again (the paper returns it to the centre)")
+    tiles: int = F(1, "copies of the block grid per side (odd); with 3 the ground repeats, so a robot that walks "
+                      "off the 400 blocks meets the same blocks again (the paper returns it to the centre); free on "
+                      "MJX, 2.5x slower natively (docs/design.md)")
     representation: str = F("boxes", "'boxes' (exact walls) or 'hfield' (rasterised height field)")
     hfield_cell: float = F(0.01, "height-field cell [m] (representation 'hfield')")
     mjx_collision: str = F("window", "MJX contacts with blocks: 'window' (each foot and belly sphere "

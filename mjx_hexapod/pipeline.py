@@ -35,7 +35,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from mjx_hexapod import evolution
+from mjx_hexapod import evolution, parallel
 from mjx_hexapod import features as feat
 from mjx_hexapod.config import Config
 from mjx_hexapod.fitness import CAUSES
@@ -51,6 +51,24 @@ TASKS = ("source", "target")
 
 class Interrupted(RuntimeError):
     """SIGINT arrived; the current chunk finished and a checkpoint was saved."""
+
+
+def enable_compilation_cache() -> str | None:
+    """Use JAX's persistent compilation cache, so a repeated or resumed run skips most compilation.
+
+    Folder: ``$MJX_HEXAPOD_CACHE`` (empty: off), else ``~/.cache/mjx_hexapod/jax``. Programs with host
+    callbacks (the native simulator's) are not cached by JAX; MJX programs are.
+    """
+    import os
+
+    path = os.environ.get("MJX_HEXAPOD_CACHE", os.path.join(os.path.expanduser("~"), ".cache", "mjx_hexapod", "jax"))
+    if not path:
+        return None
+    if jax.config.jax_compilation_cache_dir is None:
+        jax.config.update("jax_compilation_cache_dir", path)
+        jax.config.update("jax_persistent_cache_min_compile_time_secs", 1.0)
+        jax.config.update("jax_persistent_cache_min_entry_size_bytes", 0)
+    return jax.config.jax_compilation_cache_dir
 
 
 # ------------------------------------------------------------------ pure stages
@@ -187,6 +205,8 @@ class Experiment:
         self._interrupt = False
         self._seconds_per_gen = None
         self.timings: dict = {}
+        self.chunk_log: list = []
+        enable_compilation_cache()
 
     # ----------------------------------------------------------- folder
     @classmethod
@@ -345,6 +365,15 @@ class Experiment:
             self._init_task(name)
         task = self.task(name)
         params = evolution.make_strategy(self.config).default_params
+        mesh = parallel.runs_mesh(n_runs(name, self.config)) if self.backend == "mjx" else None
+        if mesh is None:
+            # Committed inputs from the first call on: a first call with uncommitted arrays and later calls
+            # with the (committed) outputs of the previous chunk would compile the chunk twice.
+            self.states[name] = jax.device_put(self.states[name], jax.devices()[0])
+        else:  # the runs axis over every local device
+            self.states[name] = parallel.shard_runs(self.states[name], mesh)
+            task, params = parallel.replicate(task, mesh), parallel.replicate(params, mesh)
+        self.timings[f"{name}_devices"] = 1 if mesh is None else int(mesh.devices.size)
         done = int(np.asarray(self.states[name].generation).max())
         next_ckpt = (done // e.checkpoint_every + 1) * e.checkpoint_every
         chunk = chunk_length(e.block)
@@ -362,6 +391,8 @@ class Experiment:
                     self.history[name][k][done + 1:done + 1 + n] = getattr(st, k)
                 done += n
                 self._seconds_per_gen = (time.time() - t0) / n
+                self.chunk_log.append({"task": name, "generation": done, "generations": n,
+                                       "seconds": round(time.time() - t0, 4)})
                 h = self.history[name]
                 fails = h["failures"][done].sum() / max(int(h["samples"][done].sum()), 1)
                 evals = int(h["evaluations"][done].sum()) - evals0
@@ -421,6 +452,7 @@ class Experiment:
         t0 = time.time()
         results = analysis.results(self.history, self.config, self.tasks, evals, self.backend)
         results["timings"] = self.timings
+        results["chunks"] = self.chunk_log
         writers.write_all(self, results, evals)
         self.timings["report_s"] = round(time.time() - t0, 3)
         self.timings["total_s"] = round(time.time() - t_all, 3)

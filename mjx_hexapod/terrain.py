@@ -8,10 +8,12 @@ Two MJCF representations exist (``terrain.representation``): ``"boxes"``
 (400 box geoms, exact walls) and ``"hfield"`` (the same blocks rasterised
 into a height field). See ``docs/design.md`` for why boxes are the default.
 
-The grid repeats ``terrain.tiles`` times per side (3 x 3 copies of the
-same 400 blocks by default), the periodic counterpart of the paper's "if
-the robot reaches the boundary of the area, it is forced back to the
-centre": a fast gait never walks off the rough ground onto flat floor.
+The grid can repeat ``terrain.tiles`` times per side (3: 3 x 3 copies of
+the same 400 blocks), the periodic counterpart of the paper's "if the
+robot reaches the boundary of the area, it is forced back to the centre".
+The default is one grid (the paper's 400 blocks): the native simulator
+pays for every static geom on every step (3,600 boxes cost 2.5x), and a
+torso that leaves the grid counts as a failure (``left_area``).
 
 MJX has no broadphase, so on MJX the blocks are not 3,600 geoms: each foot
 and belly sphere collides with one *proxy* box that :func:`window_blocks`

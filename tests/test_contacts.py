@@ -1,4 +1,4 @@
-"""The chosen rough-terrain representation (capped box geoms) against native MuJoCo's contacts."""
+"""The MJX window terrain (one proxy box per collider) against native MuJoCo's contacts on all 400 blocks."""
 
 import jax
 import jax.numpy as jnp
@@ -7,11 +7,11 @@ import numpy as np
 from mujoco import mjx
 
 import mjx_hexapod as mh
-from mjx_hexapod import kinematics, robot, terrain
+from mjx_hexapod import constants, kinematics, robot, rollout, terrain
 
 
 def settled_on_a_block():
-    """A native state with foot 1 resting on a block: (model, data)."""
+    """A native state (full terrain) with foot 1 resting on a block: (model, data)."""
     m = mh.make_model("rough")
     d = mujoco.MjData(m)
     blocks = terrain.make_blocks(0)
@@ -31,20 +31,54 @@ def settled_on_a_block():
     raise AssertionError("no start with foot 1 on a block")
 
 
-def test_mjx_contacts_match_native_on_blocks():
+def test_window_contacts_match_native_on_all_blocks():
     m, d = settled_on_a_block()
+    name = lambda mm, g: mm.geom(int(g)).name
     native = {}
     for c in d.contact[: d.ncon]:
-        native[tuple(sorted((int(c.geom1), int(c.geom2))))] = (c.dist, np.array(c.pos))
-    mx = mjx.put_model(m, impl="jax")
+        a, b = name(m, c.geom1), name(m, c.geom2)
+        collider, other = (a, b) if a in constants.COLLIDERS else (b, a)
+        native[(collider, "floor" if other == "floor" else "block")] = (c.dist, np.array(c.pos), other)
+    assert any(k[1] == "block" for k in native)
+
+    w = mh.make_model("rough", window=True)
+    mx = rollout.put_model(w)
+    ground = rollout.ground_for(w, terrain.block_table(0))
     dx = mjx.make_data(mx).replace(qpos=jnp.asarray(d.qpos, jnp.float32))
-    dx = jax.jit(mjx.forward)(mx, dx)
+    dx = mjx.kinematics(mx, dx)
+    placed = rollout._place_proxies(mx, ground, dx, mh.DEFAULT)
+    dx = jax.jit(mjx.forward)(placed, dx)
     c = dx._impl.contact
     dist, geom, pos = np.asarray(c.dist), np.asarray(c.geom), np.asarray(c.pos)
-    active = dist < m.geom_margin.max() + 1e-9
-    got = {tuple(sorted(map(int, g))): (dd, p) for g, dd, p in zip(geom[active], dist[active], pos[active])}
+    got = {}
+    for g, dd, p in zip(geom[dist < 1e-9], dist[dist < 1e-9], pos[dist < 1e-9]):
+        a, b = name(w, g[0]), name(w, g[1])
+        collider, other = (a, b) if a in constants.COLLIDERS else (b, a)
+        if other.startswith("proxy"):
+            assert other == constants.PROXY_GEOMS[constants.COLLIDERS.index(collider)]
+        got[(collider, "floor" if other == "floor" else "block")] = (dd, p)
     assert set(got) == set(native), (sorted(got), sorted(native))
-    assert any(m.geom(g).name.startswith("block") for pair in native for g in pair)
-    for pair, (dd, p) in native.items():
-        assert abs(got[pair][0] - dd) < 2e-5  # penetration depth (m), float32 vs float64
-        np.testing.assert_allclose(got[pair][1], p, atol=2e-4)
+    for key, (dd, p, _) in native.items():
+        assert abs(got[key][0] - dd) < 2e-5  # penetration depth (m), float32 vs float64
+        np.testing.assert_allclose(got[key][1], p, atol=2e-4)
+    # each proxy sits exactly on the block the native contact touched
+    for (collider, kind), (_, _, block_name) in native.items():
+        if kind == "block":
+            k = constants.COLLIDERS.index(collider)
+            proxy = mujoco.mj_name2id(w, mujoco.mjtObj.mjOBJ_GEOM, constants.PROXY_GEOMS[k])
+            block = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_GEOM, block_name)
+            np.testing.assert_allclose(np.asarray(placed.geom_pos[proxy]), m.geom_pos[block], atol=1e-6)
+            np.testing.assert_allclose(np.asarray(placed.geom_size[proxy]), m.geom_size[block], atol=1e-6)
+
+
+def test_window_wraps_periodically_over_tiles():
+    cfg = mh.config.override(mh.DEFAULT, {"terrain.tiles": 3})
+    table = terrain.block_table(0, cfg)
+    span = cfg.terrain.blocks_per_side * cfg.terrain.grid_pitch
+    pts = jnp.asarray([[0.01, -0.02], [0.01 + span, -0.02], [0.01, -0.02 - span], [0.01 + 2 * span, 0.0]])
+    pos, quat, half = terrain.window_blocks(table, pts, cfg)
+    pos = np.asarray(pos)
+    np.testing.assert_allclose(pos[1, :2] - pos[0, :2], [span, 0], atol=1e-5)  # the same block one tile over
+    np.testing.assert_allclose(pos[2, :2] - pos[0, :2], [0, -span], atol=1e-5)
+    np.testing.assert_array_equal(np.asarray(half[0]), np.asarray(half[1]))
+    assert pos[3, 2] < 0  # beyond the tiles: no block (1 m under the floor)

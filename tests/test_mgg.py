@@ -1,5 +1,6 @@
-"""MGG invariants with a fitness that is a known function of the genes (no simulator)."""
+"""MGG as a generic strategy: a toy problem, hand-built survivor selection, invariants, no recompilation."""
 
+import collections
 import dataclasses
 
 import jax
@@ -7,99 +8,144 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
-import mjx_hexapod as mh
-from mjx_hexapod import mgg
-from mjx_hexapod.fitness import Fitness
+from mjx_hexapod.mgg import MGG, gaussian_variation
 
-CFG = mh.DEFAULT
+DIM = 8
 
 
-def target_fitness(c):
-    """Higher when the cycle's angles are near 0.3 rad (padding excluded)."""
-    m = c.mask[..., None]
-    err = jnp.sum(jnp.where(m, (c.postures - 0.3) ** 2, 0.0), (-1, -2)) / jnp.sum(m, (-1, -2))
-    z = jnp.zeros_like(err, dtype=bool)
-    return Fitness(-err, -err, -err, -err, z, z, z)
+def sphere(x):
+    """The toy problem: maximise -sum(x^2) over 8-dimensional vectors."""
+    return -jnp.sum(x**2, -1)
 
 
-def start(n_runs=3, config=CFG, seed=0):
-    return mgg.init_runs(jax.random.split(jax.random.key(seed), n_runs), target_fitness, config)
+def toy(num_families=1, roulette="proportional", sigma=0.3, floor=-1e3):
+    return MGG(population_size=20, num_offspring=10, num_families=num_families,
+               variation=gaussian_variation(sigma), roulette=roulette, roulette_floor=floor)
 
 
-block = jax.jit(lambda s, n: mgg.run_block(s, target_fitness, n, CFG), static_argnums=1)
+def optimise(strategy, params, generations, seed=0):
+    """The README example: init / ask / tell under one lax.scan."""
+    key = jax.random.key(seed)
+    pop = jax.random.uniform(key, (20, DIM), minval=-3, maxval=3)
+    state = strategy.init(key, pop, sphere(pop), params)
+
+    def step(state, k):
+        k_ask, k_tell = jax.random.split(k)
+        x, state = strategy.ask(k_ask, state, params)
+        state, metrics = strategy.tell(k_tell, x, sphere(x), state, params)
+        return state, metrics.best_fitness
+
+    return jax.lax.scan(step, state, jax.random.split(jax.random.fold_in(key, 1), generations))
 
 
-def test_population_and_best_never_decrease():
-    s = start()
-    s2, st = block(s, 60)
-    assert s2.population.length.shape == (3, 20) and s2.fitness.shape == (3, 20)
-    best = np.concatenate([np.asarray(s.fitness).max(-1)[None], np.asarray(st.best)])
-    assert np.all(np.diff(best, axis=0) >= 0)
-    assert np.all(best[-1] > best[0])  # the GA improves a known function
-    np.testing.assert_array_equal(np.asarray(s2.evaluations), 20 + 60 * 10)
-    np.testing.assert_array_equal(np.asarray(st.posture_counts).sum(-1), 20)
+run = jax.jit(optimise, static_argnums=(0, 2, 3))
 
 
-def test_survivors_come_from_the_family():
-    s = jax.tree.map(lambda x: x[0], start(1))
-    pairs, kids = mgg.ask(s, CFG)
-    fit = target_fitness(kids)
-    s2 = mgg.tell(s, pairs, kids, fit, CFG)
-    pool = np.concatenate([np.asarray(kids.postures[0]), np.asarray(s.population.postures[pairs[0]])])
-    for idx in np.asarray(pairs[0]):
-        p = np.asarray(s2.population.postures[idx])
-        assert any(np.array_equal(p, q) for q in pool)
-    others = np.setdiff1d(np.arange(20), np.asarray(pairs[0]))
-    np.testing.assert_array_equal(s2.population.postures[others], s.population.postures[others])
-    # the family's best survives
-    fam = np.concatenate([np.asarray(fit.total[0]), np.asarray(s.fitness[pairs[0]])])
-    assert np.isclose(np.asarray(s2.fitness[pairs[0]]).max(), fam.max())
+@pytest.mark.parametrize("roulette", ["proportional", "shifted"])
+def test_toy_problem_is_solved_and_best_never_decreases(roulette):
+    strategy = toy(roulette=roulette)
+    state, best = run(strategy, strategy.default_params, 400)
+    best = np.asarray(best)
+    assert np.all(np.diff(best) >= 0)
+    assert best[0] < -5.0 and best[-1] > -0.5  # from a random start near -24 to close to the optimum 0
+    assert int(state.evaluations) == 20 + 400 * 10
+
+
+def test_changing_a_rate_does_not_recompile():
+    strategy = toy()
+    traces = collections.Counter()
+
+    def counted(params):
+        traces["n"] += 1
+        return optimise(strategy, params, 5)
+
+    f = jax.jit(counted)
+    p = strategy.default_params
+    a, _ = f(p)
+    b, _ = f(dataclasses.replace(p, variation={"sigma": jnp.float32(0.01)}, roulette_eps=jnp.float32(0.5)))
+    assert traces["n"] == 1
+    assert not np.allclose(a.population, b.population)  # the new rate took effect
+
+
+def test_survivors_are_the_family_best_and_one_other_member():
+    strategy = MGG(population_size=6, num_offspring=3, num_families=1, variation=gaussian_variation(0.0),
+                   roulette="shifted")
+    params = strategy.default_params
+    pop = jnp.arange(6.0)[:, None] * jnp.ones((1, 2))
+    fit = jnp.arange(6.0)
+    state = strategy.init(None, pop, fit, params)
+    x, state = strategy.ask(jax.random.key(0), state, params)
+    pair = np.asarray(state.pairs[0])
+    kid_fit = jnp.array([10.0, -5.0, 3.5])
+    new, _ = strategy.tell(jax.random.key(1), x, kid_fit, state, params)
+    others = np.setdiff1d(np.arange(6), pair)
+    np.testing.assert_array_equal(new.fitness[others], fit[others])  # nobody else changes
+    got = sorted(np.asarray(new.fitness[pair]).tolist())
+    assert got[1] == 10.0  # the family's best survives
+    family = [10.0, -5.0, 3.5] + np.asarray(fit[pair]).tolist()
+    assert got[0] in family and got[0] != 10.0
+
+
+def test_roulette_draws_in_proportion_and_never_the_best():
+    """The proportional roulette picks member i with probability (f_i - floor + eps) / sum, the best never."""
+    strategy = MGG(population_size=2, num_offspring=3, num_families=1, variation=gaussian_variation(0.0),
+                   roulette="proportional", roulette_floor=0.0, roulette_eps=1e-3)
+    params = strategy.default_params
+    fit = jnp.array([1.0, 2.0, 3.0, 6.0, 4.0])  # kids 1, 2, 3; parents 6 (best), 4
+    rest = jnp.arange(5) != 3
+    w = np.asarray(strategy.roulette_weights(fit, rest, params))
+    np.testing.assert_allclose(w, [1.001, 2.001, 3.001, 0.0, 4.001], rtol=1e-6)
+    keys = jax.random.split(jax.random.key(0), 20000)
+    draws = np.asarray(jax.vmap(lambda k: jax.random.categorical(k, jnp.where(rest, jnp.log(w), -jnp.inf)))(keys))
+    freq = np.bincount(draws, minlength=5) / len(draws)
+    assert freq[3] == 0.0
+    np.testing.assert_allclose(freq, w / w.sum(), atol=0.015)
+    shifted = MGG(population_size=2, num_offspring=3, variation=gaussian_variation(0.0), roulette="shifted")
+    ws = np.asarray(shifted.roulette_weights(fit, rest, shifted.default_params))
+    np.testing.assert_allclose(ws, [1e-3, 1.001, 2.001, 0.0, 3.001], rtol=1e-5)  # the weakest gets ~nothing
 
 
 def test_parents_are_distinct_and_families_disjoint():
-    cfg = CFG.replace(mgg=dataclasses.replace(CFG.mgg, families=10))
-    s = jax.tree.map(lambda x: x[0], start(1, cfg))
-    pairs, kids = mgg.ask(s, cfg)
-    assert pairs.shape == (10, 2) and len(set(np.asarray(pairs).ravel())) == 20
-    assert kids.length.shape == (10, 10)
+    strategy = toy(num_families=10)
+    params = strategy.default_params
+    pop = jnp.zeros((20, DIM))
+    state = strategy.init(None, pop, sphere(pop), params)
+    x, state = strategy.ask(jax.random.key(3), state, params)
+    assert x.shape == (100, DIM)
+    assert len(set(np.asarray(state.pairs).ravel())) == 20
 
 
-def test_same_key_same_run_and_different_key_differs():
-    a, _ = block(start(seed=1), 10)
-    b, _ = block(start(seed=1), 10)
-    c, _ = block(start(seed=2), 10)
-    np.testing.assert_array_equal(a.population.postures, b.population.postures)
-    assert not np.array_equal(a.population.postures, c.population.postures)
+def test_any_pytree_genome():
+    strategy = MGG(population_size=4, num_offspring=2, variation=gaussian_variation(0.1))
+    pop = {"a": jnp.zeros((4, 3)), "b": jnp.ones((4, 2, 2))}
+    fit = jnp.zeros(4)
+    params = strategy.default_params
+    state = strategy.init(None, pop, fit, params)
+    x, state = strategy.ask(jax.random.key(0), state, params)
+    assert x["a"].shape == (2, 3) and x["b"].shape == (2, 2, 2)
+    state, m = strategy.tell(jax.random.key(1), x, jnp.array([1.0, 2.0]), state, params)
+    assert float(m.best_fitness) == 2.0
 
 
 def test_scan_equals_steps_one_by_one():
-    s = start()
-    scanned, _ = block(s, 5)
-    step = jax.jit(lambda x: mgg.generation(x, target_fitness, CFG))
-    for _ in range(5):
-        s = step(s)
-    np.testing.assert_array_equal(scanned.population.postures, s.population.postures)
-    np.testing.assert_array_equal(scanned.fitness, s.fitness)
+    strategy = toy()
+    params = strategy.default_params
+    scanned, _ = run(strategy, params, 6)
+    key = jax.random.key(0)
+    pop = jax.random.uniform(key, (20, DIM), minval=-3, maxval=3)
+    state = strategy.init(key, pop, sphere(pop), params)
+    ask, tell = jax.jit(strategy.ask), jax.jit(strategy.tell)
+    for k in jax.random.split(jax.random.fold_in(key, 1), 6):
+        k_ask, k_tell = jax.random.split(k)
+        x, state = ask(k_ask, state, params)
+        state, _ = tell(k_tell, x, sphere(x), state, params)
+    np.testing.assert_array_equal(scanned.population, state.population)
+    # the same genomes; their -sum(x^2) is fused differently inside and outside the scan (float32 ulps)
+    np.testing.assert_allclose(scanned.fitness, state.fitness, rtol=1e-6)
 
 
-def test_nothing_retraces_after_the_first_block():
-    traces = []
-
-    def counting(c):
-        traces.append(1)
-        return target_fitness(c)
-
-    f = jax.jit(lambda s: mgg.run_block(s, counting, 4, CFG))
-    s = start()
-    for _ in range(3):
-        s, _ = f(s)
-    assert len(traces) == 1
-
-
-@pytest.mark.parametrize("families", [1, 5])
-def test_negative_fitness_roulette_is_defined(families):
-    cfg = CFG.replace(mgg=dataclasses.replace(CFG.mgg, families=families))
-    s = start(2, cfg)
-    s2, st = jax.jit(lambda x: mgg.run_block(x, target_fitness, 3, cfg))(s)
-    assert np.all(np.isfinite(np.asarray(s2.fitness)))
-    assert np.all(np.asarray(s2.fitness) < 0)  # the fitness used here is negative everywhere
+def test_bad_sizes_are_refused():
+    with pytest.raises(ValueError, match="num_families"):
+        MGG(population_size=20, num_families=11, variation=gaussian_variation())
+    with pytest.raises(ValueError, match="roulette"):
+        MGG(variation=gaussian_variation(), roulette="rank")

@@ -117,3 +117,37 @@ def test_any_valid_parents_give_valid_children(a, b, seed):
     child = _offspring(jax.random.key(seed), a, b)
     assert valid(child)
     assert child.postures.shape == (6, 18) and child.length.dtype == jnp.int32
+
+
+def test_angle_mutation_changes_one_posture_within_table_one():
+    c = labelled(4, 0.3)
+    out = operators.angle_mutation(jax.random.key(0), c, CFG, sigma=0.05)
+    changed = [k for k in range(4) if not np.allclose(out.postures[k], c.postures[k])]
+    assert len(changed) == 1 and valid(out) and int(out.length) == 4
+    d = np.asarray(out.postures[changed[0]] - c.postures[changed[0]])
+    assert 0.01 < np.std(d) < 0.1  # about sigma = 0.05 rad
+
+
+def test_rates_are_traced_and_the_angle_mutation_switches_on():
+    a, b = labelled(4, 0.1), labelled(5, 0.4)
+    var = operators.HexapodVariation(CFG)
+    p0 = var.default_params
+    assert float(p0.angle_rate) == 0.0
+    traces = []
+
+    def child(params):
+        traces.append(1)
+        return var(jax.random.key(7), a, b, params)
+
+    f = jax.jit(child)
+    base = f(p0)
+    on = f(dataclasses.replace(p0, angle_rate=jnp.float32(1.0), crossover_rate=jnp.float32(0.0),
+                               insertion_rate=jnp.float32(0.0), deletion_rate=jnp.float32(0.0),
+                               replacement_rate=jnp.float32(0.0)))
+    assert len(traces) == 1  # a new rate is a new argument, not a new program
+    # with every other operator off and the angle mutation on, the child is parent b with one posture moved
+    diff = [k for k in range(5) if not np.allclose(on.postures[k], b.postures[k])]
+    assert int(on.length) == 5 and len(diff) == 1
+    assert not np.array_equal(base.postures, on.postures)
+    # (that angle_rate = 0 leaves version 0.1's random stream untouched is checked end to end by
+    # tests/test_experiment.py::test_legacy_smoke_run_is_bit_identical)

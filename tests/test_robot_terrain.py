@@ -1,3 +1,4 @@
+import jax
 import mujoco
 import numpy as np
 import pytest
@@ -22,22 +23,35 @@ def test_model_structure_follows_table_one():
 def test_only_feet_and_belly_collide_with_the_ground():
     m = mh.make_model("rough")
     colliders = {m.geom(i).name for i in range(m.ngeom) if m.geom_contype[i]}
-    assert colliders == set(constants.FOOT_GEOMS) | {f"belly{j}" for j in range(5)}
+    assert colliders == set(constants.COLLIDERS)
     assert all(m.geom_conaffinity[i] == 0 for i in range(m.ngeom) if m.geom_contype[i])
 
 
+def test_window_model_pairs_each_collider_with_its_own_proxy_only():
+    from mujoco.mjx._src.collision_driver import geom_pairs
+
+    m = mh.make_model("rough", window=True)
+    name = lambda g: m.geom(int(g)).name
+    pairs = {tuple(sorted((name(a), name(b)))) for a, b, _ in geom_pairs(m)}
+    want = {tuple(sorted((c, "floor"))) for c in constants.COLLIDERS}
+    want |= {tuple(sorted((c, p))) for c, p in zip(constants.COLLIDERS, constants.PROXY_GEOMS)}
+    assert pairs == want
+    assert not any(m.geom(i).name.startswith("block") for i in range(m.ngeom))
+
+
 def test_initial_posture_stands(short_config):
-    from mjx_hexapod.rollout import rollout_native
+    from mjx_hexapod.task import HexapodTask
 
     cfg = short_config
     still = mh.Chromosome(np.tile(kinematics.initial_posture(), (1, 6, 1)).astype(np.float32), np.array([3], np.int32))
-    traj = rollout_native(still, "flat", 0, cfg)
+    traj, _ = HexapodTask("flat", 0, cfg, "native").trajectories(still, samples=1)
+    traj = jax.tree.map(lambda x: np.asarray(x)[:, 0], traj)
     z = traj.body_pos[0, :, 2]
     # torso within 1 cm of the kinematic standing height, belly clear of the ground
     assert np.all(np.abs(z - robot.standing_height(cfg)) < 0.01)
     assert np.all(z - cfg.robot.body_height > 0.1)
-    # at rest: under 1 cm of creep in the 0.5 s (the default 1-iteration solver lets it slide slowly)
-    assert np.abs(traj.body_pos[0, -1] - traj.body_pos[0, 0]).max() < 0.01
+    # at rest: under 1 mm of creep in 0.5 s (version 0.1's 1-iteration solver crept 5.7 mm)
+    assert np.abs(traj.body_pos[0, -1] - traj.body_pos[0, 0]).max() < 0.001
     assert traj.max_qvel[0] < 5.0
 
 
@@ -45,8 +59,13 @@ def test_terrain_is_deterministic_and_seeded():
     a, b, c = terrain.make_blocks(3), terrain.make_blocks(3), terrain.make_blocks(4)
     np.testing.assert_array_equal(a.half_sizes, b.half_sizes)
     np.testing.assert_array_equal(a.yaws, b.yaws)
-    assert not np.allclose(a.yaws, c.yaws)
-    assert mh.make_model("rough", 3).ngeom == mh.make_model("rough", 4).ngeom
+    # two seeds: the blocks sit on the same grid but differ in size, height and yaw, block by block
+    np.testing.assert_array_equal(a.centres, c.centres)
+    assert np.mean(np.abs(a.yaws - c.yaws) > 1e-3) > 0.95
+    assert np.mean(np.abs(a.half_sizes - c.half_sizes).max(1) > 1e-4) > 0.95
+    ma, mc = mh.make_model("rough", 3), mh.make_model("rough", 4)
+    blocks = [i for i in range(ma.ngeom) if ma.geom(i).name.startswith("block")]
+    assert np.mean(np.abs(ma.geom_quat[blocks] - mc.geom_quat[blocks]).max(1) > 1e-4) > 0.95
 
 
 def test_block_statistics():
@@ -65,11 +84,18 @@ def test_block_statistics():
     assert len(xs) == 20 and np.allclose(np.diff(xs), cfg.terrain.grid_pitch)
 
 
-def test_rough_model_has_400_blocks_with_contact_caps():
+def test_rough_model_has_400_blocks_with_contact_caps_and_tiles():
     m = mh.make_model("rough")
     blocks = [i for i in range(m.ngeom) if m.geom(i).name.startswith("block")]
     assert len(blocks) == 400
     assert "max_geom_pairs" in [m.numeric(i).name for i in range(m.nnumeric)]
+    t3 = mh.make_model("rough", 0, override(mh.DEFAULT, {"terrain.tiles": 3}))
+    blocks3 = [i for i in range(t3.ngeom) if t3.geom(i).name.startswith("block")]
+    assert len(blocks3) == 3600
+    span = mh.DEFAULT.terrain.blocks_per_side * mh.DEFAULT.terrain.grid_pitch
+    np.testing.assert_allclose(t3.geom_pos[blocks3[:400]], m.geom_pos[blocks])  # the middle tile first
+    shifted = t3.geom_pos[blocks3[400:800]] - m.geom_pos[blocks]
+    assert np.allclose(np.abs(shifted[:, :2]).max(1), span) and np.allclose(shifted[:, 2], 0)
 
 
 def test_hfield_representation_builds():
@@ -78,9 +104,10 @@ def test_hfield_representation_builds():
     assert m.nhfield == 1 and m.hfield_data.max() > 0
 
 
-def test_area_must_contain_every_episode():
-    with pytest.raises(ConfigError, match="control.episode_time"):
-        override(mh.DEFAULT, {"control.episode_time": 10.0})
+def test_window_needs_a_sparse_enough_grid():
+    with pytest.raises(ConfigError, match="terrain.grid_pitch"):
+        override(mh.DEFAULT, {"terrain.grid_pitch": 0.1})
+    override(mh.DEFAULT, {"terrain.grid_pitch": 0.1, "terrain.mjx_collision": "all"})  # every block: allowed
 
 
 def test_bad_terrain_name():

@@ -1,15 +1,25 @@
-"""Rollouts on both backends: the tripod walks, MJX agrees with native MuJoCo, batching is exact."""
+"""Rollouts on both backends: the tripod walks, MJX agrees with native MuJoCo, batching leaves fitness alone."""
 
-import dataclasses
+import json
+from pathlib import Path
 
 import jax
+import jax.numpy as jnp
 import numpy as np
 import pytest
 
 import mjx_hexapod as mh
-from mjx_hexapod import mgg  # noqa: F401  (mh.mgg)
-from mjx_hexapod import fitness, genome, rollout
+from mjx_hexapod import genome
 from mjx_hexapod.config import override
+from mjx_hexapod.operators import init_population
+from mjx_hexapod.task import HexapodTask
+
+DATA = Path(__file__).parent / "data"
+
+
+def evolved_gaits():
+    d = json.loads((DATA / "evolved_gaits.json").read_text())
+    return mh.Chromosome(jnp.asarray(d["postures"], jnp.float32), jnp.asarray(d["length"], jnp.int32))
 
 
 def test_tripod_walks_forward_on_flat_ground():
@@ -19,10 +29,10 @@ def test_tripod_walks_forward_on_flat_ground():
 
 
 def test_tripod_makes_progress_on_rough_ground():
-    traj = rollout.rollout_native(genome.stack([mh.tripod_gait()]), "rough", 0)
-    f = fitness.fitness(traj)
-    forward = traj.body_pos[0, -1, 0] - traj.body_pos[0, 0, 0]
-    assert not f.failed[0] and forward > 0.3
+    task = HexapodTask("rough", 0, mh.DEFAULT, "native")
+    traj, per = task.trajectories(genome.stack([mh.tripod_gait()]), samples=1)
+    forward = float(traj.body_pos[0, 0, -1, 0] - traj.body_pos[0, 0, 0, 0])
+    assert not bool(per.failed[0, 0]) and forward > 0.3
 
 
 def test_targets_are_clipped_to_table_one(short_config):
@@ -39,41 +49,63 @@ def test_padding_never_reaches_the_controls(short_config):
                                   np.asarray(genome.control_schedule(junk, short_config)))
 
 
-@pytest.mark.parametrize("terrain", ["flat", "rough"])
-def test_mjx_matches_native(terrain, parity_config):
-    """Same model, same controls, converged solver: float32 MJX vs float64 native.
+def test_cycle_timing_gives_every_length_the_same_period(short_config):
+    cfg = override(short_config, {"control.timing": "cycle", "control.cycle_period": 0.6})
+    for n in (3, 4, 6):
+        steps = int(genome.posture_steps(jnp.asarray(n), cfg))
+        assert abs(steps * n * cfg.control.timestep - 0.6) <= cfg.control.timestep * n / 2
+    assert int(genome.posture_steps(jnp.asarray(3), short_config)) == short_config.steps_per_posture
 
-    After 0.7 s the torso agrees to 0.1 mm (benchmarks/parity.py measured 4.3e-7 m on flat ground).
-    With the default 1-iteration solver both are unconverged in different
-    ways and drift apart by up to 3.3 cm in 0.7 s, so the check uses 10 iterations.
-    """
+
+@pytest.mark.parametrize("terrain", ["flat", "rough"])
+def test_mjx_matches_native_and_other_seeds_reuse_the_program(terrain, parity_config):
+    """Same model, same controls, converged solver: float32 MJX (window terrain) vs float64 native (all blocks).
+
+    After 0.7 s the torso agrees to 0.1 mm. A task on another terrain seed of the same size runs through
+    the same compiled program (the model is an argument, not a constant)."""
     batch = genome.stack([mh.tripod_gait(parity_config), mh.tripod_gait(parity_config, swing_deg=10.0)])
-    ref = rollout.rollout(batch, terrain, 0, "native", parity_config)
-    got = jax.tree.map(np.asarray, rollout.rollout(batch, terrain, 0, "mjx", parity_config))
-    np.testing.assert_allclose(got.body_pos, ref.body_pos, atol=1e-4)
-    np.testing.assert_allclose(got.feet, ref.feet, atol=5e-4)
-    np.testing.assert_allclose(got.body_quat, ref.body_quat, atol=1e-3)
+    traces = []
+
+    def run(task, c):
+        traces.append(1)
+        return task.trajectories(c, samples=1)
+
+    f = jax.jit(run)
+    ref, _ = HexapodTask(terrain, 0, parity_config, "native").trajectories(batch, samples=1)
+    got, _ = f(HexapodTask(terrain, 0, parity_config, "mjx"), batch)
+    np.testing.assert_allclose(np.asarray(got.body_pos), np.asarray(ref.body_pos), atol=1e-4)
+    np.testing.assert_allclose(np.asarray(got.feet), np.asarray(ref.feet), atol=5e-4)
+    np.testing.assert_allclose(np.asarray(got.body_quat), np.asarray(ref.body_quat), atol=1e-3)
+    if terrain == "rough":
+        other, _ = f(HexapodTask(terrain, 7, parity_config, "mjx"), batch)
+        ref7, _ = HexapodTask(terrain, 7, parity_config, "native").trajectories(batch, samples=1)
+        np.testing.assert_allclose(np.asarray(other.body_pos), np.asarray(ref7.body_pos), atol=1e-4)
+        assert not np.allclose(np.asarray(other.body_pos), np.asarray(got.body_pos), atol=1e-3)
+    assert len(traces) == 1
 
 
 @pytest.mark.parametrize("backend", ["native", "mjx"])
-def test_batch_of_one_equals_batch_of_eight(backend, short_config, parity_config):
-    """Native: bit-identical. MJX: XLA vectorises a batch of 8 differently from a batch of 1,
-    so float32 sums round differently; with a converged solver the torso stays within
-    0.1 mm. (With the default 1-iteration solver the unconverged contact solve amplifies
-    that rounding to up to 2.6 cm in 0.7 s, benchmarks/parity.py: why parity_config is used.)"""
-    cfg = short_config if backend == "native" else parity_config
-    short_config = cfg
-    pop = genome.stack([mh.tripod_gait(short_config, swing_deg=s) for s in np.linspace(5, 40, 8)])
-    eight = jax.tree.map(np.asarray, rollout.rollout(pop, "flat", 0, backend, short_config))
-    tol = 0 if backend == "native" else 1e-4
-    for i in (0, 5):
-        one = jax.tree.map(np.asarray, rollout.rollout(pop[i:i + 1], "flat", 0, backend, short_config))
-        np.testing.assert_allclose(one.body_pos, eight.body_pos[i:i + 1], atol=tol)
-        np.testing.assert_allclose(one.feet, eight.feet[i:i + 1], atol=10 * tol)
+def test_batch_of_one_equals_batch_of_n_at_the_default_settings(backend, short_config):
+    """The tripod and evolved gaits (tests/data) alone and inside a batch of 6: fitness within 1%.
+
+    Native: bit-identical. MJX vectorises a batch differently from one rollout, so float32 sums round
+    differently; at the default (conditioned) physics that stays small (version 0.1's 1-iteration solver
+    amplified it to 2.6 cm of torso in 0.7 s and 0.37 m spread over 4 s on the GPU)."""
+    cfg = override(short_config, {"control.episode_time": 1.0})
+    pop = genome.concatenate([genome.stack([mh.tripod_gait(cfg), mh.tripod_gait(cfg, swing_deg=30.0)]),
+                              evolved_gaits()])
+    task = HexapodTask("flat", 0, cfg, backend)
+    many = np.asarray(task.evaluate(pop).total)
+    for i in (0, 2, 4):
+        one = np.asarray(task.evaluate(pop[i:i + 1]).total)[0]
+        if backend == "native":
+            assert one == many[i]
+        else:
+            assert abs(one - many[i]) <= 0.01 * abs(many[i]), (i, one, many[i])
 
 
 def test_runs_axis(short_config):
-    pop = mh.mgg.init_population(jax.random.key(4), short_config)[:6].reshape(2, 3)
+    pop = init_population(jax.random.key(4), short_config)[:6].reshape(2, 3)
     f = mh.evaluate(pop, "flat", 0, "native", short_config)
     assert f.total.shape == (2, 3) and f.diverged.shape == (2, 3)
     flat = mh.evaluate(pop.reshape(6), "flat", 0, "native", short_config)
@@ -83,7 +115,7 @@ def test_runs_axis(short_config):
 def test_divergence_is_flagged_not_raised(short_config):
     absurd = override(short_config, {"robot.kp": 1e7, "robot.max_torque": 1e7, "robot.armature": 0.0,
                                      "robot.joint_damping": 0.0, "control.timestep": 0.02})
-    pop = mh.mgg.init_population(jax.random.key(5), absurd)[:4]
+    pop = init_population(jax.random.key(5), absurd)[:4]
     f = mh.evaluate(pop, "flat", 0, "native", absurd)
     assert np.all(f.failed)
     assert np.all(f.total == absurd.fitness.worst)

@@ -1,21 +1,25 @@
-"""Features of the reference tripod gait, the transfer function, and the transfer metrics."""
+"""Features of the reference tripod gait and the transfer rebuild against the source postures."""
 
 import jax
 import jax.numpy as jnp
 import numpy as np
+import pytest
 
 import mjx_hexapod as mh
 from mjx_hexapod import features as feat
-from mjx_hexapod import metrics, mgg, transfer
+from mjx_hexapod import transfer
+from mjx_hexapod.config import override
+from mjx_hexapod.genome import make_chromosome
+from mjx_hexapod.operators import init_population
 
 CFG = mh.DEFAULT
 
 
 def test_tripod_phases_and_groups():
     f = feat.gait_features(mh.tripod_gait())
-    assert f.shape == (feat.N_FEATURES,)
-    n, mean, c = feat.unpack(f)
-    assert int(n) == 4
+    assert f.shape == (feat.n_features(CFG),)
+    n, mean, c, verts = feat.unpack(f)
+    assert int(n) == 4 and verts.shape == (6, 6, 3)
     ph = np.asarray(feat.leg_phases(c))
     groups = feat.phase_groups(ph)
     np.testing.assert_array_equal(groups, [1, 2, 2, 1, 1, 2])  # legs 1-4-5 against 2-3-6 (Table III)
@@ -38,17 +42,57 @@ def test_foot_paths_hit_the_postures():
         np.testing.assert_allclose(paths[2 * k], np.asarray(mh.forward_kinematics(g.postures[k])), atol=1e-6)
 
 
-def test_transfer_reproduces_the_first_harmonic():
-    f = feat.gait_features(mh.tripod_gait())
+def random_gaits(n, seed=0):
+    """Gaits inside the workspace: random postures near the standing posture (IK reachable)."""
+    rng = np.random.default_rng(seed)
+    lo, hi = mh.kinematics.joint_limits()
+    base = mh.kinematics.initial_posture()
+    out = []
+    for i in range(n):
+        k = 3 + i % 4
+        p = np.clip(base + rng.normal(scale=0.25, size=(k, 18)), lo + 0.02, hi - 0.02)
+        out.append(make_chromosome(p))
+    return out
+
+
+@pytest.mark.parametrize("gait", [mh.tripod_gait()] + random_gaits(4), ids=lambda g: f"{int(g.length)}postures")
+def test_path_transfer_puts_every_foot_where_the_source_put_it(gait):
+    """knowledge='paths': posture k of the transferred gait puts each foot where the source's posture k did.
+
+    Checked against the source postures themselves (forward kinematics, Eq. 1), not against the
+    rebuild's own features: within 5 mm everywhere (these gaits lie inside the workspace)."""
+    f = feat.gait_features(gait)
     chrom, reach = transfer.chromosome_from_features(f, None, CFG)
-    assert int(chrom.length) == 4 and float(reach) == 1.0
-    n, mean, c = feat.unpack(f)
-    for k in range(4):
-        want = np.asarray(mean + jnp.real(c * np.exp(2j * np.pi * k / 4)))
-        np.testing.assert_allclose(np.asarray(mh.forward_kinematics(chrom.postures[k])), want, atol=1e-5)
-    # and the transferred gait has the source's phases
-    _, c2 = feat.harmonics(feat.foot_paths(chrom))
-    np.testing.assert_array_equal(feat.phase_groups(feat.leg_phases(c2)), [1, 2, 2, 1, 1, 2])
+    n = int(gait.length)
+    assert int(chrom.length) == n and float(reach) == 1.0
+    want = np.asarray(mh.forward_kinematics(gait.postures[:n]))
+    got = np.asarray(mh.forward_kinematics(chrom.postures[:n]))
+    assert np.abs(got - want).max() < 0.005
+    # the stroke (fore-aft extent of each foot's path) is kept, unlike the first-harmonic rebuild
+    stroke = lambda p: np.ptp(p[..., 0], axis=0)
+    np.testing.assert_allclose(stroke(got), stroke(want), atol=0.005)
+    if n == 3:
+        old = transfer.chromosome_from_features(f, None, override(CFG, {"transfer.knowledge": "harmonic"}))[0]
+        kept = stroke(np.asarray(mh.forward_kinematics(old.postures[:n]))) / np.maximum(stroke(want), 1e-9)
+        assert np.median(kept[stroke(want) > 0.01]) < 0.85  # version 0.1 lost about 30% of a 3-posture stroke
+
+
+def test_vector_transfer_gives_each_phase_group_one_phase():
+    """knowledge='vectors' (the paper's motion vectors and phase classes): legs of a Table III group move together."""
+    cfg = override(CFG, {"transfer.knowledge": "vectors"})
+    g = random_gaits(1, seed=3)[0]
+    f = feat.gait_features(g)
+    _, _, c, _ = feat.unpack(f)
+    groups = feat.phase_groups(np.asarray(feat.leg_phases(c)))
+    chrom, _ = transfer.chromosome_from_features(f, None, cfg)
+    c2 = np.asarray(transfer.group_phases(c, cfg.transfer.phase_tolerance_deg))
+    ph2 = np.asarray(feat.leg_phases(jnp.asarray(c2)))
+    for grp in set(groups):
+        legs = np.nonzero(groups == grp)[0]
+        d = (ph2[legs] - ph2[legs[0]] + 0.5) % 1.0 - 0.5
+        assert np.abs(d).max() < 1e-4
+    np.testing.assert_allclose(np.abs(c2), np.abs(np.asarray(c)), rtol=1e-5)  # only phases move, not amplitudes
+    assert int(chrom.length) == int(g.length)
 
 
 def test_transfer_population_is_pure_jittable_and_vmappable():
@@ -60,7 +104,7 @@ def test_transfer_population_is_pure_jittable_and_vmappable():
     assert p1.length.shape == (20,)
     np.testing.assert_array_equal(p1.length[:10], 4)
     # the random part equals the scratch population from the same key
-    scratch = jax.jit(lambda k: mgg.init_population(k, CFG))(jax.random.key(0))
+    scratch = jax.jit(lambda k: init_population(k, CFG))(jax.random.key(0))
     np.testing.assert_array_equal(p1.postures[10:], scratch.postures[10:])
     # repeats of a source are jittered, the first copies are not
     np.testing.assert_allclose(p1.postures[0], transfer.chromosome_from_features(src[0])[0].postures, atol=1e-6)
@@ -68,26 +112,3 @@ def test_transfer_population_is_pure_jittable_and_vmappable():
     many = jax.vmap(lambda f, k: transfer.initial_population(f, k, CFG))(
         jnp.stack([src, src]), jax.random.split(jax.random.key(1), 2))
     assert many.postures.shape == (2, 20, 6, 18)
-
-
-def test_transferred_tripod_still_walks():
-    f = feat.gait_features(mh.tripod_gait())
-    chrom, _ = transfer.chromosome_from_features(f)
-    fit = mh.evaluate(chrom, "flat", 0, "native")
-    assert fit.distance / 2 > 0.3 and fit.total > 2.5
-
-
-def test_metrics_on_hand_built_curves():
-    evals = np.arange(11) * 10.0
-    scratch = np.tile(np.linspace(0.0, 2.0, 11), (3, 1))
-    transfer_c = scratch + 0.5
-    m = metrics.transfer_metrics(transfer_c, scratch, evals, worst=-2.0, threshold_frac=0.9)
-    np.testing.assert_allclose(m["jumpstart"]["per_seed"], 0.5)
-    np.testing.assert_allclose(m["asymptotic"]["mean"], 0.5)
-    # threshold -2 + 0.9 * 4 = 1.6: scratch reaches it at index 8 (80 evals), transfer at index 6 (60)
-    assert m["threshold"] == 1.6
-    np.testing.assert_allclose(m["time_to_threshold"]["per_seed"], 20.0)
-    area_s = np.trapezoid(scratch[0] + 2.0, evals)
-    np.testing.assert_allclose(m["area_ratio"]["mean"], 0.5 * 100 / area_s, rtol=1e-9)
-    assert m["jumpstart"]["ci95"] == [0.5, 0.5]
-    assert all(metrics.verdict(m)[k]["favours_transfer"] for k in metrics.verdict(m))

@@ -1,0 +1,41 @@
+#!/usr/bin/env bash
+# The GPU measurements of docs/performance.md, one mode per device call (each fits one 10-minute command).
+#
+#   bash benchmarks/gpu_suite.sh bench  OUT    # rollout throughput: this version, version 0.1 (.baseline/), window vs all
+#   bash benchmarks/gpu_suite.sh paper  OUT    # the paper-sized run (K = 10, 5 seeds, 100 + 100 generations), timed
+#   bash benchmarks/gpu_suite.sh study  OUT    # the 20-seed study (--preset study), resumable: RUN folder under OUT
+#
+# Needs, beside the checkout: .wheels/ (MuJoCo for the offline host, docs/gpu.md) and, for `bench`,
+# .baseline/ (version 0.1 of this repository: `git archive 6e00dc5 | tar -x -C .baseline`).
+# Every step prints as it goes and writes JSON under OUT; nvidia-smi samples the GPU every 0.2 s.
+set -uo pipefail
+mode=${1:?mode: bench | paper | study}
+out=${2:?output folder}
+mkdir -p "$out"
+python -m pip install -q --no-index --no-deps .wheels/*.whl 2>&1 | tail -1
+export PYTHONPATH=$PWD PYTHONUNBUFFERED=1 MUJOCO_GL=disable MJX_HEXAPOD_CACHE=/tmp/jax-cache
+nvidia-smi --query-gpu=name,memory.total,driver_version --format=csv,noheader
+python -c "import jax, mujoco; print('jax', jax.__version__, 'mujoco', mujoco.__version__, jax.devices())"
+case $mode in
+bench)
+  python benchmarks/rollout.py --batches 16384 32768 --native-batches 1024 --terrains flat --repeats 3 --json "$out/new_flat.json"
+  python benchmarks/rollout.py --batches 4096 16384 --native-batches 1024 --terrains rough --repeats 3 --json "$out/new_rough.json"
+  (cd .baseline && PYTHONPATH=$PWD python benchmarks/rollout.py --batches 16384 --native-batches --terrains flat --repeats 3 --json "$out/v01_flat.json")
+  (cd .baseline && PYTHONPATH=$PWD python benchmarks/rollout.py --batches 4096 --native-batches --terrains rough --repeats 3 --json "$out/v01_rough.json")
+  python benchmarks/rollout.py --batches 4096 --native-batches --terrains rough --collision all --repeats 3 --json "$out/new_rough_all.json"
+  python benchmarks/rollout.py --batches 4096 --native-batches --terrains rough --repeats 3 --profile \
+    --set control.solver_iterations=1 control.ls_iterations=4 "robot.contact_solref=[0.01,1]" --json "$out/new_rough_v01physics.json"
+  ;;
+paper)
+  python benchmarks/protocol.py --out /tmp/paper --json "$out/paper.json" --repeat 10
+  cp /tmp/paper/results.json "$out/paper_results.json"; cp /tmp/paper/metrics.jsonl "$out/paper_metrics.jsonl"
+  ;;
+study)
+  run=${3:-$out/study-run}
+  if [ -f "$run/config.json" ]; then
+    python experiments/transfer.py --resume "$run" --no-progress
+  else
+    python experiments/transfer.py --preset study --experiment.video false --out "$run" --no-progress
+  fi
+  ;;
+esac

@@ -1,0 +1,136 @@
+"""The paper-sized experiment timed per stage, with GPU utilisation: JSON out.
+
+    python benchmarks/protocol.py --out runs/protocol --json runs/protocol.json            # paper-sized, K = 10
+    python benchmarks/protocol.py --preset paper --families 1 --generations 20 ...        # any experiment options
+
+Runs ``experiments/transfer.py``'s experiment in this process (default:
+``--preset paper --seeds 5 --families 10 --generations 100
+--target-generations 100 --experiment.video false``, the figure of the
+speed issue) and reports wall time per stage (start-up, source and target
+initial evaluation and first chunk, i.e. compilation, steady generations,
+transfer, evaluation of the best gaits, report), physics steps per second
+of the steady chunks, and GPU utilisation sampled every 0.2 s by
+``nvidia-smi`` over the whole run and per stage. ``--repeat`` runs the same
+experiment shape again for a few generations in a fresh process, to
+measure what a repeated or resumed run pays for compilation with the
+persistent compilation cache.
+"""
+
+import argparse
+import json
+import os
+import shutil
+import subprocess
+import sys
+import threading
+import time
+from pathlib import Path
+
+T_START = time.time()
+
+import mjx_hexapod  # noqa: E402,F401  (CPU hang guard before jax)
+
+DEFAULT_ARGS = ["--preset", "paper", "--seeds", "5", "--families", "10", "--generations", "100",
+                "--target-generations", "100", "--experiment.video", "false"]
+
+
+class GpuSampler(threading.Thread):
+    """``(time, utilisation %)`` every ``period`` s from nvidia-smi (nothing where there is none)."""
+
+    def __init__(self, period=0.2):
+        super().__init__(daemon=True)
+        self.samples, self.period, self._stop = [], period, threading.Event()
+
+    def run(self):
+        if shutil.which("nvidia-smi") is None:
+            return
+        while not self._stop.is_set():
+            try:
+                out = subprocess.run(["nvidia-smi", "--query-gpu=utilization.gpu", "--format=csv,noheader,nounits"],
+                                     capture_output=True, text=True, timeout=5).stdout.split()
+                self.samples.append((time.time(), float(out[0])))
+            except (OSError, subprocess.SubprocessError, ValueError, IndexError):
+                pass
+            self._stop.wait(self.period)
+
+    def stop(self):
+        self._stop.set()
+
+    def busy(self, t0=None, t1=None, threshold=1.0):
+        s = [(t, u) for t, u in self.samples if (t0 is None or t >= t0) and (t1 is None or t <= t1)]
+        if not s:
+            return None
+        return {"samples": len(s), "busy_share": sum(u >= threshold for _, u in s) / len(s),
+                "mean_utilisation": sum(u for _, u in s) / len(s)}
+
+
+def stages(exp, t_begin, t_end, sampler):
+    """Per-stage wall times from the experiment's chunk log and timings."""
+    chunks = exp.chunk_log
+    cfg = exp.config
+    out = {}
+    for task in ("source", "target"):
+        cs = [c for c in chunks if c["task"] == task]
+        if not cs:
+            continue
+        first, rest = cs[0], cs[1:]
+        steady = sum(c["seconds"] for c in rest)
+        gens = sum(c["generations"] for c in rest)
+        runs = (cfg.experiment.seeds * cfg.experiment.source_trials) if task == "source" else 2 * cfg.experiment.seeds
+        rollouts = runs * cfg.mgg.families * cfg.mgg.offspring * cfg.fitness.samples
+        out[task] = {"init_s": exp.timings.get(f"{task}_init_s"), "first_chunk_s": first["seconds"],
+                     "first_chunk_generations": first["generations"], "steady_s": round(steady, 3),
+                     "steady_generations": gens, "seconds_per_generation": steady / gens if gens else None,
+                     "steps_per_s": rollouts * cfg.total_steps * gens / steady if steady else None,
+                     "task_s": exp.timings.get(f"{task}_s")}
+    out["transfer_s"] = exp.timings.get("transfer_s")
+    out["evaluation_s"] = exp.timings.get("evaluation_s")
+    out["report_s"] = exp.timings.get("report_s")
+    out["experiment_total_s"] = exp.timings.get("total_s")
+    out["process_wall_s"] = round(t_end - T_START, 2)
+    out["startup_s"] = round(t_begin - T_START, 2)
+    out["gpu"] = sampler.busy(T_START, t_end)
+    return out
+
+
+def main():
+    p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    p.add_argument("--out", type=Path, default=Path("runs/protocol"))
+    p.add_argument("--json", type=Path, default=None)
+    p.add_argument("--repeat", type=int, default=0, metavar="GENS",
+                   help="afterwards, time a fresh process running the same shapes for GENS generations per task")
+    a, rest = p.parse_known_args()
+    sampler = GpuSampler()
+    sampler.start()
+    from mjx_hexapod import cli, pipeline
+
+    args = cli.build_parser("protocol").parse_args(DEFAULT_ARGS + rest)
+    config = cli.config_from_args(args)
+    if a.out.exists():
+        shutil.rmtree(a.out)
+    t_begin = time.time()
+    exp = pipeline.Experiment.create(a.out, config, config.experiment.backend, progress=False)
+    res = exp.execute(handle_sigint=False)
+    t_end = time.time()
+    sampler.stop()
+    report = {"device": str(__import__("jax").devices()[0]), "args": DEFAULT_ARGS + rest, "stages": stages(exp, t_begin, t_end, sampler),
+              "fidelity": res.get("fidelity", {}).get("overall"), "gpu_samples": sampler.samples}
+    if a.repeat:
+        env = dict(os.environ)
+        t0 = time.time()
+        sub = subprocess.run([sys.executable, __file__, "--out", str(a.out) + "-repeat", "--json", str(a.out) + "-repeat.json",
+                              *rest, "--generations", str(a.repeat), "--target-generations", str(a.repeat),
+                              "--experiment.fidelity", "false", "--experiment.generalisation_terrains", "0"],
+                             capture_output=True, text=True, env=env)
+        rep = json.loads(Path(str(a.out) + "-repeat.json").read_text()) if sub.returncode == 0 else {"error": sub.stderr[-2000:]}
+        report["repeat"] = {"wall_s": round(time.time() - t0, 2), "stages": rep.get("stages"), "error": rep.get("error")}
+    text = json.dumps(report, indent=1)
+    if a.json:
+        a.json.write_text(text)
+    summary = {k: v for k, v in report.items() if k != "gpu_samples"}
+    print(json.dumps(summary, indent=1), flush=True)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,92 @@
+"""The runs axis sharded over 4 forced CPU devices gives the same runs as one device; layering of the modules."""
+
+import os
+import subprocess
+import sys
+import textwrap
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def run_python(code: str, env_extra=None, timeout=600):
+    env = dict(os.environ, PYTHONPATH=str(ROOT) + os.pathsep + os.environ.get("PYTHONPATH", ""), **(env_extra or {}))
+    return subprocess.run([sys.executable, "-c", textwrap.dedent(code)], capture_output=True, text=True, env=env,
+                          cwd=ROOT, timeout=timeout)
+
+
+SHARDED = """
+import mjx_hexapod
+import jax, jax.numpy as jnp, numpy as np
+from mjx_hexapod import evolution, parallel, pipeline
+from mjx_hexapod.config import override
+from mjx_hexapod.fitness import Fitness
+assert len(jax.devices()) == 4, jax.devices()
+cfg = override(mjx_hexapod.DEFAULT, {"experiment.seeds": 2, "experiment.source_trials": 4, "mgg.families": 2})
+
+def evaluate(c, key):
+    # a known function of the genes (no simulator): angles near 0.3 rad are best
+    m = c.mask[..., None]
+    err = jnp.sum(jnp.where(m, (c.postures - 0.3) ** 2, 0.0), (-1, -2)) / jnp.sum(m, (-1, -2))
+    z = jnp.zeros_like(err, jnp.int32)
+    return Fitness(-err, -err, -err, -err, z, z, z, z)
+
+keys = pipeline.source_keys(cfg)  # 8 runs
+state = evolution.init_runs(keys, evaluate, cfg)
+params = evolution.make_strategy(cfg).default_params
+block = jax.jit(lambda s, p: evolution.run_block(s, evaluate, p, 6, cfg))
+one, st1 = block(state, params)
+mesh = parallel.runs_mesh(8)
+assert mesh is not None and mesh.devices.size == 4
+sharded = parallel.shard_runs(state, mesh)
+assert len(sharded.mgg.fitness.sharding.device_set) == 4
+four, st4 = block(sharded, parallel.replicate(params, mesh))
+assert len(four.mgg.fitness.sharding.device_set) == 4  # the program ran on all four devices
+np.testing.assert_array_equal(np.asarray(one.mgg.population.postures), np.asarray(four.mgg.population.postures))
+np.testing.assert_array_equal(np.asarray(one.mgg.fitness), np.asarray(four.mgg.fitness))
+np.testing.assert_array_equal(np.asarray(st1.best), np.asarray(st4.best))
+assert parallel.runs_mesh(6).devices.size == 3 and parallel.runs_mesh(7) is None
+print("SHARDED OK")
+"""
+
+
+def test_runs_sharded_over_four_devices_equal_one_device():
+    p = run_python(SHARDED, {"XLA_FLAGS": os.environ.get("XLA_FLAGS", "") + " --xla_force_host_platform_device_count=4",
+                             "JAX_PLATFORMS": "cpu"})
+    assert p.returncode == 0 and "SHARDED OK" in p.stdout, p.stderr[-3000:]
+
+
+LAYERING = """
+import sys
+sys.modules["mujoco"] = None  # MuJoCo unavailable: importing it raises ImportError
+import mjx_hexapod.mgg
+from mjx_hexapod.mgg import MGG, gaussian_variation
+import jax, jax.numpy as jnp
+s = MGG(population_size=4, num_offspring=2, variation=gaussian_variation(0.1))
+st = s.init(None, jnp.zeros((4, 3)), jnp.zeros(4), s.default_params)
+loaded = sorted(m for m in sys.modules if m.startswith("mjx_hexapod"))
+assert loaded == ["mjx_hexapod", "mjx_hexapod._xla_guard", "mjx_hexapod.mgg"], loaded
+assert not any(m.startswith("mujoco") and sys.modules[m] is not None for m in sys.modules)
+print("LAYERING OK")
+"""
+
+
+def test_optimiser_imports_nothing_from_the_simulator():
+    p = run_python(LAYERING)
+    assert p.returncode == 0 and "LAYERING OK" in p.stdout, p.stderr[-3000:]
+
+
+def test_package_import_needs_no_gl_and_touches_no_renderer():
+    """A GPU server without EGL: MUJOCO_GL=egl with no libEGL made version 0.1's import fail inside mujoco.
+    Importing the package and building a task must not load any OpenGL module."""
+    code = """
+    import sys
+    import mjx_hexapod as mh
+    from mjx_hexapod.task import HexapodTask
+    t = HexapodTask("flat", 0, mh.DEFAULT, "native")
+    gl = sorted(m for m in sys.modules if m.startswith(("OpenGL", "mujoco.egl", "mujoco.osmesa", "glfw")))
+    assert not gl, gl
+    print("NO GL OK")
+    """
+    p = run_python(code, {"MUJOCO_GL": "disable"})
+    assert p.returncode == 0 and "NO GL OK" in p.stdout, p.stderr[-3000:]
