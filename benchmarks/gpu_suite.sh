@@ -27,7 +27,9 @@ bench)
     --set control.solver_iterations=1 control.ls_iterations=4 "robot.contact_solref=[0.01,1]" --json "$out/new_rough_v01physics.json"
   ;;
 paper)
-  python benchmarks/protocol.py --out /tmp/paper --json "$out/paper.json" --repeat 10
+  # copy the metrics rows out as they come, so a machine taken back mid-run still returns them
+  (while sleep 10; do cp /tmp/paper/metrics.jsonl "$out/paper_metrics.jsonl" 2>/dev/null; done) &
+  python benchmarks/protocol.py --out /tmp/paper --json "$out/paper.json" --repeat "${REPEAT:-0}"
   cp /tmp/paper/results.json "$out/paper_results.json"; cp /tmp/paper/metrics.jsonl "$out/paper_metrics.jsonl"
   ;;
 study)

@@ -9,6 +9,7 @@ first used, so ``import mjx_hexapod.mgg`` (the optimiser) works on a machine
 without MuJoCo, and nothing touches OpenGL unless a video is rendered.
 """
 
+from mjx_hexapod import _gl  # noqa: F401  (before mujoco: an unusable MUJOCO_GL must not break the import)
 from mjx_hexapod import _xla_guard  # noqa: F401  (must run before jax is imported)
 
 __version__ = "0.2.0"

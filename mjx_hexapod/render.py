@@ -29,7 +29,8 @@ BACKENDS = ("egl", "osmesa")
 
 
 def backends_to_try() -> list[str]:
-    user = os.environ.get("MUJOCO_GL", "").lower()
+    """The user's ``MUJOCO_GL`` first (or the one :mod:`mjx_hexapod._gl` set aside), then egl, osmesa."""
+    user = os.environ.get("MJX_HEXAPOD_GL") or os.environ.get("MUJOCO_GL", "").lower()
     if user in ("disable", "disabled", "off", "false", "0"):
         return []
     order = [user] if user else []
@@ -52,9 +53,11 @@ def render_video(xml: str, qpos: np.ndarray, path, fps: float, width: int = 320,
             return {"path": None, "gl": None, "replayed_body_pos": None,
                     "reason": "video skipped: MUJOCO_GL=disable"}
         for backend in backends_to_try():
-            env = dict(os.environ, MUJOCO_GL=backend, PYOPENGL_PLATFORM=backend)
+            env = dict(os.environ, MUJOCO_GL=backend, PYOPENGL_PLATFORM=backend, MJX_HEXAPOD_PIN_XLA="0")
+            env.pop("MJX_HEXAPOD_GL", None)
+            # close_fds=False lets Python spawn the child (posix_spawn) instead of forking a process that runs JAX
             p = subprocess.run([sys.executable, "-m", "mjx_hexapod.render", str(job)], env=env, capture_output=True,
-                               text=True, timeout=timeout)
+                               text=True, timeout=timeout, close_fds=False)
             if p.returncode == 0 and done.exists():
                 out = np.load(done)
                 return {"path": str(path), "gl": backend, "replayed_body_pos": out["body_pos"], "reason": ""}

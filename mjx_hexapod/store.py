@@ -45,7 +45,7 @@ def git_commit() -> str | None:
     try:
         root = Path(__file__).resolve().parents[1]
         return subprocess.run(["git", "-C", str(root), "rev-parse", "HEAD"], capture_output=True, text=True,
-                              timeout=5).stdout.strip() or None
+                              timeout=5, close_fds=False).stdout.strip() or None  # spawned, not forked
     except (OSError, subprocess.SubprocessError):
         return None
 

@@ -158,8 +158,7 @@ def landscape_figure(xs, ys, record, xlabel, ylabel, title="Fitness landscape"):
     extent = (xs[0], xs[-1], ys[0], ys[-1])
     for ax, (key, label) in zip(axes, COMPONENTS):
         vals = np.ma.masked_array(np.asarray(record[key], float), failed)
-        cmap = plt.get_cmap("viridis").copy()
-        cmap.set_bad("0.8")
+        cmap = plt.get_cmap("viridis").with_extremes(bad="0.8")
         im = ax.imshow(vals.T, origin="lower", aspect="auto", cmap=cmap, extent=extent, interpolation="nearest")
         if failed.any():
             ax.contourf(np.linspace(xs[0], xs[-1], failed.shape[0]), np.linspace(ys[0], ys[-1], failed.shape[1]),

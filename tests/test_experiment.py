@@ -71,15 +71,27 @@ def test_smoke_run_writes_everything(reference):
     rows = [json.loads(x) for x in (out / "metrics.jsonl").read_text().splitlines()]
     assert [(x["task"], x["generation"]) for x in rows] == [("source", g) for g in (0, 2, 4)] + [
         ("target", g) for g in (0, 2, 4)]
-    assert "jumpstart" in p.stdout and "transfer helped" in p.stdout
+    assert "jumpstart" in p.stdout and "verdict" in p.stdout and "cannot be significant" in p.stdout
     assert "Leg1" in (out / "phases.md").read_text()
+    assert set(rows[0]["failed"]) == {"diverged", "launched", "fallen", "left_area"}
+    assert "failures" in r["source"] and "by_cause" in r["source"]["failures"]
+    assert r["metrics"]["jumpstart"]["min_p"] == 0.5 and "p_holm" in r["metrics"]["asymptotic"]
+    assert "total_cost" in r["metrics"] and "effect_size" in r["metrics"]["area_ratio"]
 
 
-def test_help_lists_every_field():
+def test_help_lists_every_field_with_its_meaning():
     p = run("--help")
     assert p.returncode == 0
     for opt in ("--mgg.insertion_rate", "--robot.kp", "--terrain.block_height", "--seeds", "--families", "--resume"):
         assert opt in p.stdout
+    assert "position-servo gain [N m/rad]" in p.stdout and "study" in p.stdout and "experiment.seeds = 20" in p.stdout
+    assert "(paper preset)" not in p.stdout
+    src = subprocess.run([sys.executable, str(ROOT / "experiments" / "source.py"), "--help"], capture_output=True,
+                         text=True, timeout=120, env=env(), cwd=ROOT)
+    assert src.returncode == 0 and "--mgg.insertion_rate" in src.stdout
+    assert "--terrain.block_height" not in src.stdout and "--transfer.n_transfer" not in src.stdout
+    for noise in ("Failed to import warp", "os.fork()"):
+        assert noise not in p.stdout + p.stderr + src.stdout + src.stderr
 
 
 @pytest.mark.parametrize("args,field", [
@@ -100,13 +112,20 @@ def test_bad_input_is_refused_before_work(tmp_path, args, field):
     assert not out.exists()
 
 
-def test_existing_out_is_not_overwritten(reference, tmp_path):
+def test_existing_out_is_not_overwritten_and_errors_say_what_is_there(reference, tmp_path):
     out = tmp_path / "taken"
     out.mkdir()
     (out / "precious.txt").write_text("keep me")
     p = run(*BASE, "--out", str(out), timeout=120)
     assert p.returncode == 2 and "refusing to overwrite" in p.stderr
+    assert "precious.txt" in p.stderr and "not a run folder" in p.stderr and "--resume" not in p.stderr
     assert (out / "precious.txt").read_text() == "keep me" and len(list(out.iterdir())) == 1
+    p = run(*BASE, "--out", str(reference[0]), timeout=120)  # a run folder: continue it instead
+    assert p.returncode == 2 and f"--resume {reference[0]}" in p.stderr
+    p = run("--resume", str(tmp_path / "nowhere"), timeout=120)
+    assert p.returncode == 2 and "no such folder" in p.stderr
+    p = run("--resume", str(out), timeout=120)
+    assert p.returncode == 2 and "not a run folder" in p.stderr and "precious.txt" in p.stderr
 
 
 def _wait_for(pred, proc, limit=240):
@@ -163,6 +182,7 @@ def test_sigint_saves_and_says_how_to_resume(reference, tmp_path):
     proc.send_signal(signal.SIGINT)
     _, err = proc.communicate(timeout=240)
     assert proc.returncode == 130
+    assert "SIGINT: finishing the current chunk" in err  # said at once, before the chunk ends
     assert f"--resume {out}" in err
     assert any(p.name.isdigit() for p in (out / "checkpoints").iterdir())
     p = run("--resume", str(out), "--no-progress")
@@ -208,3 +228,39 @@ def test_source_script_writes_per_run_curves(tmp_path):
     assert counts.shape == (3, 5, 4) and np.all(counts.sum(-1) == 20)
     assert len(r["evaluations"]) == 5 and r["config"]["mgg"]["population"] == 20
     assert (out / "fig10_source_fitness.png").exists() and (out / "fig11_posture_counts.png").exists()
+
+
+LEGACY = ["--mgg.roulette", "shifted", "--fitness.launch_margin", "100", "--fitness.launch_speed", "10000",
+          "--fitness.max_speed", "0.35", "--transfer.knowledge", "harmonic", "--control.solver_iterations", "1",
+          "--control.ls_iterations", "4", "--robot.contact_solref", "[0.01, 1]", "--terrain.block_height",
+          "[0.01, 0.025]", "--experiment.generalisation_terrains", "0"]
+
+
+def test_legacy_smoke_run_is_bit_identical(tmp_path):
+    """The refactor (MGG strategy, HexapodTask, pipeline) changed no number: version 0.1's smoke run, with its
+    settings, gives the stored curves bit for bit (tests/data/legacy_smoke.json, from commit 6e00dc5)."""
+    want = json.loads((ROOT / "tests" / "data" / "legacy_smoke.json").read_text())
+    out = tmp_path / "legacy"
+    p = run(*BASE, "--out", str(out), *LEGACY)
+    assert p.returncode == 0, p.stderr[-3000:]
+    r = json.loads((out / "results.json").read_text())
+    assert r["evaluations"] == want["evaluations"]
+    for k in ("best", "mean", "trials_best", "posture_counts"):
+        assert r["source"][k] == want["source"][k], k
+    for c in ("transfer", "scratch"):
+        for k in ("best", "mean"):
+            assert r["target"][c][k] == want["target"][c][k], (c, k)
+
+
+def test_no_recompilation_after_the_first_chunk(tmp_path):
+    """Every chunk after the first reuses the compiled program (one executable per chunk length)."""
+    from mjx_hexapod import cli, pipeline
+    from mjx_hexapod.config import override
+
+    cfg = override(cli.preset_config("smoke"), {"experiment.generations": 8, "experiment.target_generations": 2,
+                                                 "experiment.generalisation_terrains": 0})
+    exp = pipeline.Experiment.create(tmp_path / "run", cfg, "native", progress=False, log=lambda *a: None,
+                                     tasks=("source",))
+    exp._run_task("source", pipeline._Progress(8, False, cfg), 0)
+    assert len(exp.chunk_log) == 4 and list(exp._chunks) == [2]
+    assert exp._chunks[2]._cache_size() == 1

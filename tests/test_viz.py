@@ -1,19 +1,70 @@
-"""Headless video frames and the paper's figures."""
+"""Videos replay the scored rollout; a machine without EGL still runs and says why no video was written; figures."""
 
+import json
+import os
+import subprocess
+import sys
+import textwrap
+from pathlib import Path
+
+import jax
 import numpy as np
+import pytest
 
 import mjx_hexapod as mh
-from mjx_hexapod import viz
+from mjx_hexapod import evaluation, render, robot, viz
+from mjx_hexapod.task import HexapodTask
+
+ROOT = Path(__file__).resolve().parents[1]
+
+# A sitecustomize that makes every EGL and OSMesa library unloadable, as on a GPU server without them.
+NO_GL = textwrap.dedent('''
+    import ctypes
+    _init = ctypes.CDLL.__init__
+    def _refuse(self, name, *args, **kwargs):
+        if name and any(s in str(name) for s in ("EGL", "OSMesa", "libGL")):
+            raise OSError(f"simulated: {name}: cannot open shared object file")
+        _init(self, name, *args, **kwargs)
+    ctypes.CDLL.__init__ = _refuse
+''')
 
 
-def test_render_frames_are_not_blank(tmp_path, short_config):
-    frames = viz.render_gait(mh.tripod_gait(short_config), "rough", 0, short_config, seconds=0.3, fps=10,
-                             width=160, height=120)
-    assert frames.shape[1:] == (120, 160, 3) and frames.shape[0] >= 3
+@pytest.mark.filterwarnings("ignore:os.fork:RuntimeWarning")  # imageio-ffmpeg reads the clip back in this process
+def test_video_shows_the_scored_rollout(tmp_path, short_config):
+    """The renderer replays exactly the recorded states: its torso path equals the scored one to 1 mm."""
+    task = HexapodTask("rough", 0, short_config, "native")
+    roll = evaluation.video_rollout(task, mh.tripod_gait(short_config))
+    scored = task.evaluate(jax.tree.map(lambda x: x[None], mh.tripod_gait(short_config)))
+    assert roll.fitness == pytest.approx(float(scored.total[0]), abs=1e-6) and not roll.failed
+    fps = 1.0 / (short_config.control.record_every * short_config.control.timestep)
+    r = render.render_video(robot.mjcf("rough", 0, short_config), roll.qpos, tmp_path / "clip.mp4", fps,
+                            width=160, height=120)
+    assert r["path"] is not None, r["reason"]
+    assert np.abs(r["replayed_body_pos"] - roll.body_pos).max() < 1e-3
+    frames = render.read_frames(tmp_path / "clip.mp4")
+    assert frames.shape[1:] == (120, 160, 3) and len(frames) == len(roll.qpos)
     assert frames.std() > 10  # not a blank or single-colour image
     assert np.abs(frames[-1].astype(int) - frames[0].astype(int)).mean() > 0.5  # the robot moved
-    path = viz.write_video(frames, tmp_path / "clip.gif", fps=10)
-    assert (tmp_path / "clip.gif").stat().st_size > 1000 and path.endswith(".gif")
+
+
+def test_without_egl_the_package_runs_and_says_why_no_video(tmp_path):
+    site = tmp_path / "site"
+    site.mkdir()
+    (site / "sitecustomize.py").write_text(NO_GL)
+    env = dict(os.environ, PYTHONPATH=os.pathsep.join([str(site), str(ROOT), os.environ.get("PYTHONPATH", "")]),
+               MUJOCO_GL="egl", PYOPENGL_PLATFORM="egl")
+    out = tmp_path / "run"
+    p = subprocess.run([sys.executable, str(ROOT / "experiments" / "source.py"), "--preset", "smoke", "--backend",
+                        "native", "--no-progress", "--seeds", "1", "--source-trials", "1", "--generations", "2",
+                        "--experiment.video", "true", "--out", str(out)],
+                       capture_output=True, text=True, timeout=600, env=env, cwd=ROOT)
+    assert p.returncode == 0, p.stderr[-3000:]
+    r = json.loads((out / "results.json").read_text())
+    video = r["videos"]["source"]
+    assert video["path"] is None and "no OpenGL backend worked" in video["reason"]
+    assert "egl" in video["reason"] and "osmesa" in video["reason"]
+    assert "video skipped" in p.stdout + p.stderr
+    assert not list(out.glob("*.mp4"))
 
 
 def test_figures_draw(tmp_path):
@@ -26,7 +77,33 @@ def test_figures_draw(tmp_path):
         "f11": viz.posture_count_figure(counts),
         "f12": viz.foot_path_figure(paths),
         "f13": viz.motion_vector_figure(paths[0], paths[1] * 0.1, np.linspace(0, 1, 6)),
-        "f14": viz.transfer_figure(curves, curves - 1, curves - 0.5, curves - 1.5),
+        "f14": viz.transfer_figure(curves, curves - 1, curves - 0.5, curves - 1.5, evaluations=np.arange(11) * 10),
     }.items():
         fig.savefig(tmp_path / f"{name}.png")
         assert (tmp_path / f"{name}.png").stat().st_size > 5000
+
+
+def test_motion_vector_figure_keeps_every_arrow_inside():
+    m = np.array([[0.12, 0.2, -0.1], [0.12, -0.2, -0.1], [0, 0.25, -0.1], [0, -0.25, -0.1], [-0.12, 0.2, -0.1],
+                  [-0.12, -0.2, -0.1]])
+    v = np.tile([-0.3, 0.05, 0.0], (6, 1))  # long strokes that reach past the feet
+    fig = viz.motion_vector_figure(m, v, np.linspace(0, 0.9, 6))
+    ax = fig.axes[0]
+    (x0, x1), (y0, y1) = ax.get_xlim(), ax.get_ylim()
+    ends = np.concatenate([m[:, :2] - v[:, :2] / 2, m[:, :2] + v[:, :2] / 2])
+    assert np.all(ends[:, 0] > x0) and np.all(ends[:, 0] < x1) and np.all(ends[:, 1] > y0) and np.all(ends[:, 1] < y1)
+    # labels sit outward of their foot: above for left legs, below for right legs
+    texts = [t for t in ax.texts if t.get_text().startswith("leg")]
+    assert [t.get_va() for t in texts] == ["bottom", "top"] * 3
+
+
+def test_landscape_marks_failed_cells_apart():
+    xs, ys = np.linspace(0, 1, 5), np.linspace(0, 1, 4)
+    rec = {k: np.ones((5, 4)) for k in ("total", "heading", "posture", "distance")}
+    failed = np.zeros((5, 4), bool)
+    failed[0, 0] = failed[4, 3] = True
+    rec["failed"], rec["cause"] = failed, np.where(failed, "fallen", "")
+    fig = viz.landscape_figure(xs, ys, rec, "x", "y")
+    img = fig.axes[0].images[0].get_array()
+    assert np.ma.is_masked(img) and img.mask.sum() == 2  # failed cells are out of the colour scale
+    assert any("failed rollout (2 cells: fallen 2)" in t.get_text() for t in fig.legends[0].get_texts())
