@@ -55,9 +55,13 @@ def relative_drop(ga, re) -> np.ndarray:
     return (ga - re) / np.maximum(np.abs(ga), 1e-9)
 
 
-def _summary(ga, re, failures, rollouts) -> dict:
+def _summary(ga, re, failures, rollouts, distance=None, config: Config | None = None) -> dict:
     drop = relative_drop(ga, re)
-    return {"ga": [float(x) for x in ga], "re": [float(x) for x in re], "drop": [float(x) for x in drop],
+    extra = {}
+    if distance is not None:  # mean speed of each gait [m/s] (the distance term is eta_d f_d over the episode)
+        speed = np.asarray(distance, float) / config.fitness.eta_d / (config.walk_steps * config.control.timestep)
+        extra["speed"] = [float(x) for x in speed]
+    return {**extra, "ga": [float(x) for x in ga], "re": [float(x) for x in re], "drop": [float(x) for x in drop],
             "median_drop": float(np.median(drop)), "worst_drop": float(np.max(drop)),
             "failed_rollouts": int(np.sum(failures)), "rollouts": int(rollouts),
             "failed_gaits": int(np.sum(np.asarray(failures) > 0))}
@@ -127,7 +131,7 @@ def fidelity_checks(groups: dict, experiment, key) -> dict:
         packed = experiment.packed(task_name)
         fresh = packed(experiment.task(task_name), gaits, e.fidelity_starts, jax.random.fold_in(k, 2))
         res["fresh_starts"] = {**_summary(ga, fresh.total.mean(1), fresh.failures.sum(1),
-                                          fresh.total.size * cfg.fitness.samples),
+                                          fresh.total.size * cfg.fitness.samples, fresh.distance.mean(1), cfg),
                                "causes": _causes(fresh), "starts": e.fidelity_starts}
         if task_name == "target" and e.generalisation_terrains > 0:
             rows = []
