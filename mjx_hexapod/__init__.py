@@ -23,7 +23,7 @@ _LAZY = {
     "HexapodTask": ("mjx_hexapod.task", "HexapodTask"),
     "MGG": ("mjx_hexapod.mgg", "MGG"),
     "Trajectory": ("mjx_hexapod.rollout", "Trajectory"),
-    "evaluate": ("mjx_hexapod.evaluate", "evaluate"),
+    "evaluate": ("mjx_hexapod.task", "evaluate"),
     "forward_kinematics": ("mjx_hexapod.kinematics", "forward_kinematics"),
     "inverse_kinematics": ("mjx_hexapod.kinematics", "inverse_kinematics"),
     "make_model": ("mjx_hexapod.robot", "make_model"),

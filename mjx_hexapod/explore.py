@@ -17,7 +17,7 @@ import numpy as np
 
 from mjx_hexapod import kinematics
 from mjx_hexapod.config import DEFAULT, Config, from_dict, override
-from mjx_hexapod.evaluate import evaluate
+from mjx_hexapod.task import evaluate
 from mjx_hexapod.genome import Chromosome
 
 
@@ -87,15 +87,25 @@ def small_run(out=None, preset: str = "smoke", backend: str = "native", **overri
 
 
 def _record(fit, shape) -> dict:
-    return {k: np.asarray(getattr(fit, k)).reshape(shape) for k in ("total", "heading", "posture", "distance")}
+    """The four terms of Eq. (2) and, per cell, whether the rollout failed and why (``fitness.CAUSES``)."""
+    from mjx_hexapod.fitness import CAUSES
+
+    rec = {k: np.asarray(getattr(fit, k)).reshape(shape) for k in ("total", "heading", "posture", "distance")}
+    counts = np.stack([np.asarray(getattr(fit, c)).reshape(shape) for c in CAUSES], -1)
+    rec["failed"] = counts.sum(-1) > 0
+    rec["cause"] = np.where(rec["failed"], np.asarray(CAUSES)[np.argmax(counts, -1)], "")
+    return rec
 
 
-def joint_slice(gait: Chromosome, posture: int, joints, n: int = 9, terrain: str = "flat", seed: int = 0,
+def joint_slice(gait: Chromosome, posture: int, joints, n: int = 41, terrain: str = "flat", seed: int = 0,
                 backend: str = "native", config: Config | None = None):
     """Fitness over two joint angles of one posture, each across its Table I range.
 
-    ``joints``: two indices into the 18 angles (leg-major, e.g. ``(0, 1)`` = leg 1 joints 1 and 2).
-    Returns ``(xs, ys, record)`` with ``record[name][n, n]`` (row: first joint, column: second).
+    ``joints``: two indices into the 18 angles (leg-major, e.g. ``(0, 1)`` = leg 1 joints 1 and 2);
+    :func:`joint_index` names them by leg and joint. ``n = 41`` by default: 1,681 rollouts in one
+    batched call (seconds on a GPU, about half a minute natively on 2 CPU cores).
+    Returns ``(xs, ys, record)`` with ``record[name][n, n]`` (row: first joint, column: second) and
+    ``record["failed"]`` / ``record["cause"]`` per cell.
     """
     config = config or DEFAULT
     lo, hi = kinematics.joint_limits(config)
@@ -107,6 +117,13 @@ def joint_slice(gait: Chromosome, posture: int, joints, n: int = 9, terrain: str
     p[:, posture, j2] = gy.ravel()
     batch = Chromosome(jnp.asarray(p), jnp.full((n * n,), int(gait.length), jnp.int32))
     return xs, ys, _record(evaluate(batch, terrain, seed, backend, config), (n, n))
+
+
+def joint_index(leg: int, joint: int) -> int:
+    """Index into a posture's 18 angles of ``joint`` (1..3) of ``leg`` (1..6), as the paper numbers them."""
+    if not (1 <= leg <= 6 and 1 <= joint <= 3):
+        raise ValueError(f"leg={leg}, joint={joint}: legs are 1..6, joints 1..3")
+    return 3 * (leg - 1) + (joint - 1)
 
 
 def duration_swing_slice(gait: Chromosome, durations, swings, terrain: str = "flat", seed: int = 0,

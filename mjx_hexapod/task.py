@@ -219,3 +219,15 @@ def _evaluate_impl(task: HexapodTask, chromosomes: Chromosome, key, samples: int
 
 
 _evaluate = jax.jit(_evaluate_impl, static_argnames=("samples",))
+
+
+def evaluate(chromosomes: Chromosome, terrain: str = "flat", seed: int = 0, backend: str = "mjx",
+             config: Config | None = None, key=None, samples: int | None = None) -> Fitness:
+    """Fitness (Eq. 2) of every chromosome: the one-line convenience around :class:`HexapodTask`.
+
+    Any batch shape, e.g. ``[batch]`` or ``[runs, batch]``. Builds a task (model, terrain) for the call;
+    for many calls build the task once and use ``task.evaluate``. ``key`` and ``samples``: robust
+    evaluation (:meth:`HexapodTask.evaluate`). Returns numpy fields shaped like ``chromosomes.length``.
+    """
+    task = HexapodTask(terrain, seed, DEFAULT if config is None else config, backend)
+    return jax.tree.map(np.asarray, task.evaluate(chromosomes, key, samples))

@@ -5,6 +5,8 @@
 #     text_representation:
 #       extension: .py
 #       format_name: percent
+#       format_version: '1.3'
+#       jupytext_version: 1.19.8
 #   kernelspec:
 #     display_name: Python 3
 #     language: python
@@ -30,7 +32,8 @@ import jax.numpy as jnp
 import numpy as np
 from pathlib import Path
 
-from mjx_hexapod import evaluate, explore, mgg, report, transfer, viz
+from mjx_hexapod import analysis, explore, operators, transfer, viz
+from mjx_hexapod.task import evaluate
 from mjx_hexapod import features as feat
 
 run = explore.load_run(run_dir) if run_dir else explore.small_run()
@@ -49,7 +52,7 @@ def show(fig, name):
 # ## The source gait's knowledge (Fig. 12, 13, Table III)
 
 # %%
-k = report.gait_knowledge(best, cfg)
+k = analysis.gait_knowledge(best, cfg)
 show(viz.foot_path_figure(k["paths"]), "anatomy_foot_paths.png")
 show(viz.motion_vector_figure(k["mean"], k["motion_vectors"], k["phases"]), "anatomy_motion_vectors.png")
 print("phases:", np.round(k["phases"], 2), "groups:", k["groups"])
@@ -61,7 +64,7 @@ print("phases:", np.round(k["phases"], 2), "groups:", k["groups"])
 f = feat.gait_features(best, cfg)[None]
 key = jax.random.key(0)
 transferred = transfer.transfer(f, key, cfg)
-random = mgg.init_population(key, cfg)[: cfg.transfer.n_transfer]
+random = operators.init_population(key, cfg)[: cfg.transfer.n_transfer]
 fit_t = evaluate(transferred, "rough", cfg.experiment.terrain_seed, backend, cfg)
 fit_r = evaluate(random, "rough", cfg.experiment.terrain_seed, backend, cfg)
 rows = []
@@ -74,8 +77,9 @@ for name, mean, top, failed, groups in rows:
 plt = viz._plt()
 fig, ax = plt.subplots(figsize=(5, 3.5))
 ax.hist([np.asarray(fit_t.total), np.asarray(fit_r.total)], label=["transferred", "random"], bins=10)
-ax.set(xlabel="fitness on rough terrain", ylabel="individuals", title="Initial individuals")
+ax.set(xlabel="fitness on rough terrain (f, Eq. 2)", ylabel="individuals", title="Initial individuals")
 ax.legend()
+fig.tight_layout()
 show(fig, "anatomy_initial_fitness.png")
 
 # %% [markdown]
@@ -83,6 +87,6 @@ show(fig, "anatomy_initial_fitness.png")
 
 # %%
 t = res["target"]
-show(viz.transfer_figure(t["transfer"]["best"], t["transfer"]["mean"], t["scratch"]["best"], t["scratch"]["mean"]),
-     "anatomy_fig14.png")
-print(report.summary_table(res))
+show(viz.transfer_figure(t["transfer"]["best"], t["transfer"]["mean"], t["scratch"]["best"], t["scratch"]["mean"],
+                         evaluations=t["evaluations"]), "anatomy_fig14.png")
+print(analysis.summary_table(res))

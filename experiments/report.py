@@ -1,0 +1,35 @@
+"""docs/results.md from study and run folders: the paper's claims beside ours, ablations, figures.
+
+    python experiments/report.py runs/study runs/paper-gpu --out docs/results.md
+
+Reads each folder's results.json (a study folder: every condition in it)
+without writing there; figures go to the img/ folder beside --out.
+"""
+
+import argparse
+import sys
+from pathlib import Path
+
+import mjx_hexapod  # noqa: F401
+from mjx_hexapod import study
+
+
+def main(argv=None) -> int:
+    p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    p.add_argument("folders", nargs="+", type=Path)
+    p.add_argument("--out", type=Path, default=Path("docs/results.md"))
+    p.add_argument("--title", default="Results: does knowledge transfer cut the cost of learning to walk on rough ground?")
+    p.add_argument("--preamble", type=Path, default=None, help="a markdown file put under the title")
+    a = p.parse_args(argv)
+    results = study.load_results(a.folders)
+    text = study.results_markdown(results, a.out.parent / "img", a.title)
+    if a.preamble:
+        head, _, rest = text.partition("\n\n")
+        text = head + "\n\n" + a.preamble.read_text().strip() + "\n\n" + rest
+    a.out.write_text(text)
+    print(f"wrote {a.out} ({len(results)} result sets)")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

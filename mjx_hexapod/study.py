@@ -1,0 +1,213 @@
+"""The study: the paper's question over many seeds, with ablations, and the report that answers it.
+
+A *condition* is one experiment (source, transfer, target, evaluation) with
+some config fields changed; :data:`CONDITIONS` names the ablations of the
+issue that asks for them, each one flag:
+
+=================  =========================================================
+``default``        this package's defaults (the paper's protocol)
+``cycle_timing``   ``control.timing=cycle``: every cycle lasts the same time
+``shifted``        ``mgg.roulette=shifted`` instead of fitness-proportional
+``resample``       ``mgg.replacement=resample`` instead of exchange
+``share0``         ``transfer.n_transfer=0`` (5, 20 of 20: ``share5``, ``share20``)
+``vectors``        ``transfer.knowledge=vectors``: motion vectors and phase classes only
+``tripod``         ``transfer.source=tripod``: the hand-made tripod as knowledge
+``angle``          ``mgg.angle_rate=0.1``: a Gaussian change of one posture's angles
+=================  =========================================================
+
+:func:`run_study` runs the chosen conditions one after another into one
+folder (``<out>/<condition>/`` each, resumable), and :func:`results_markdown`
+turns study folders (or any run folders) into ``docs/results.md``: the
+paper's claims beside ours with intervals, effect sizes and Holm-corrected
+p-values, every ablation, figures.
+"""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+
+from mjx_hexapod.config import Config, override
+
+CONDITIONS = {
+    "default": {},
+    "cycle_timing": {"control.timing": "cycle"},
+    "shifted": {"mgg.roulette": "shifted"},
+    "resample": {"mgg.replacement": "resample"},
+    "share0": {"transfer.n_transfer": 0},
+    "share5": {"transfer.n_transfer": 5},
+    "share20": {"transfer.n_transfer": 20},
+    "vectors": {"transfer.knowledge": "vectors"},
+    "tripod": {"transfer.source": "tripod"},
+    "angle": {"mgg.angle_rate": 0.1},
+}
+
+
+def condition_config(base: Config, name: str) -> Config:
+    if name not in CONDITIONS:
+        raise ValueError(f"condition {name!r} is not known: one of {sorted(CONDITIONS)}")
+    return override(base, CONDITIONS[name])
+
+
+def run_study(out, base: Config, conditions, backend: str = "auto", progress: bool = True, log=print) -> dict:
+    """Run (or resume) every condition into ``out/<condition>``; writes and returns ``out/study.json``."""
+    from mjx_hexapod import pipeline
+    from mjx_hexapod.store import check_new_folder
+
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    index_path = out / "study.json"
+    index = json.loads(index_path.read_text()) if index_path.exists() else {"conditions": {}}
+    for name in conditions:
+        cfg = condition_config(base, name)
+        folder = out / name
+        if (folder / "results.json").exists():
+            log(f"{name}: done already ({folder})")
+        elif (folder / "config.json").exists():
+            log(f"{name}: resuming {folder}")
+            pipeline.Experiment.resume(folder, progress=progress, log=log).execute()
+        else:
+            check_new_folder(folder)
+            log(f"{name}: {CONDITIONS[name] or 'defaults'} -> {folder}")
+            pipeline.Experiment.create(folder, cfg, backend, progress=progress, log=log).execute()
+        res = json.loads((folder / "results.json").read_text())
+        index["conditions"][name] = {"folder": name, "overrides": CONDITIONS[name],
+                                     "wall_s": res.get("timings", {}).get("total_s")}
+        index_path.write_text(json.dumps(index, indent=2))
+    return index
+
+
+# ------------------------------------------------------------------ the report
+
+
+def load_results(folders) -> dict:
+    """``{label: results dict}`` from study folders (every condition inside) and plain run folders."""
+    out = {}
+    for f in map(Path, folders):
+        if (f / "study.json").exists():
+            for name, meta in json.loads((f / "study.json").read_text())["conditions"].items():
+                out[f"{f.name}/{name}"] = json.loads((f / meta["folder"] / "results.json").read_text())
+        else:
+            out[f.name] = json.loads((f / "results.json").read_text())
+    return out
+
+
+def three_posture_share(res: dict, generation: int = -1) -> float:
+    """Share of 3-posture individuals in the source populations at ``generation`` (Fig. 11)."""
+    c = np.asarray(res["source"]["posture_counts"], float)[:, generation]  # [seeds, K]
+    return float(c[:, 0].sum() / c.sum())
+
+
+def _fmt_metric(m: dict) -> str:
+    lo, hi = m["ci95"]
+    holm = f"Holm {m['p_holm']:.3g}, " if "p_holm" in m else ""
+    return (f"{m['mean']:+.3f} [{lo:+.3f}, {hi:+.3f}], r = {m['effect_size']:+.2f}, "
+            f"p = {m['p_value']:.3g} ({holm}floor {m['min_p']:.3g})")
+
+
+def claim_rows(res: dict) -> list:
+    """The paper's claims, each with our number and whether it holds here."""
+    m, v = res["metrics"], res["verdict"]
+    src = np.asarray(res["source"]["best"])
+    seeds = src.shape[0]
+    g = len(res["evaluations"]) - 1
+    share = three_posture_share(res)
+    lengths = res["best_gaits"]["source"]["length"]
+    rows = [
+        ("Fig. 10: the best fitness on flat ground rises and levels off",
+         f"best (mean of {seeds} seeds) {src[:, 0].mean():.2f} -> {src[:, g // 2].mean():.2f} (half way) -> "
+         f"{src[:, -1].mean():.2f} (generation {g})",
+         "yes" if src[:, -1].mean() > 1.01 * src[:, 0].mean() else "no"),
+        ("Fig. 11: 3-posture individuals reach about 80% and stay", f"{100 * share:.0f}% at generation {g}",
+         "yes" if share >= 0.7 else ("partly" if share > 0.4 else "no")),
+        ("Fig. 11: the best individual has 3 postures",
+         f"{sum(n == 3 for n in lengths)} of {len(lengths)} seeds' best source gaits", 
+         "yes" if all(n == 3 for n in lengths) else ("partly" if any(n == 3 for n in lengths) else "no")),
+    ]
+    for key, text in (("jumpstart", "Fig. 14: jumpstart (initial best, transfer - scratch)"),
+                      ("time_to_threshold", "Fig. 14: time to threshold (evaluations saved)"),
+                      ("asymptotic", "Fig. 14: asymptotic performance (last 10% of generations)"),
+                      ("area_ratio", "transfer ratio (area under the curves)")):
+        says = v[key]["says"]
+        holds = "yes" if v[key]["significant"] and v[key]["favours_transfer"] else (
+            "direction only" if v[key]["favours_transfer"] else "no")
+        rows.append((text, _fmt_metric(m[key]) + f"; {says}", holds))
+    tc = m.get("total_cost")
+    if tc:
+        rows.append(("'calculation cost can be reduced' counting the source task's cost",
+                     f"time to threshold {_fmt_metric(tc['time_to_threshold'])}; area ratio {tc['area_ratio']['mean']:+.3f}",
+                     "yes" if tc["time_to_threshold"]["mean"] > 0 and tc["time_to_threshold"]["p_value"] < 0.05 else "no"))
+    gen = res.get("generalisation") or {}
+    if gen:
+        rows.append(("(ours) generalisation to unseen rough terrains",
+                     f"transfer {gen['transfer_mean']:.2f} vs scratch {gen['scratch_mean']:.2f}, "
+                     f"p = {gen['test']['p_value']:.3g}", "-"))
+    return rows
+
+
+def fidelity_line(res: dict) -> str:
+    fid = res.get("fidelity")
+    if not fid:
+        return "fidelity not checked"
+    o = fid["overall"]
+    return (f"best gaits re-evaluated (other backend, converged solver): median drop {100 * o['median_drop']:+.1f}%, "
+            f"worst {100 * o['worst_drop']:+.1f}%, {o['failed_gaits']} gaits with a failed rollout")
+
+
+def results_markdown(results: dict, figures_dir: Path | None = None, title: str = "Results") -> str:
+    """``docs/results.md`` from ``{label: results dict}`` (see :func:`load_results`)."""
+    lines = [f"# {title}", "",
+             "Made by `python experiments/report.py FOLDER ...` from the run and study folders named below; "
+             "every number is read from their `results.json`. Intervals: bootstrap 95% of the mean over seeds; "
+             "r: matched-pairs rank-biserial effect size; p: exact two-sided Wilcoxon signed-rank, Holm-corrected "
+             "over the four transfer measures; floor: the smallest p the number of seeds allows.", ""]
+    for label, res in results.items():
+        cfg = res.get("config", {})
+        e = cfg.get("experiment", {})
+        seeds = len(res["source"]["best"])
+        lines += [f"## {label}", "",
+                  f"{seeds} seeds x {e.get('source_trials', '?')} source trials, {cfg.get('mgg', {}).get('families', '?')} "
+                  f"families, {len(res['evaluations']) - 1} + {len(res['target']['evaluations']) - 1} generations, "
+                  f"{res['evaluations'][-1]} evaluations per source run, backend {res['backend']}; "
+                  f"{fidelity_line(res)}.", "",
+                  "| the paper says | we measure | holds here? |", "|---|---|---|"]
+        for claim, ours, holds in claim_rows(res):
+            lines.append(f"| {claim} | {ours} | {holds} |")
+        lines.append("")
+    conds = {k.split("/", 1)[1]: v for k, v in results.items() if "/" in k}
+    if len(conds) > 1:
+        lines += ["## Ablations", "",
+                  "| condition | 3-posture share (Fig. 11) | jumpstart | time to threshold | asymptotic | area ratio |",
+                  "|---|---:|---|---|---|---|"]
+        for name, res in conds.items():
+            m = res["metrics"]
+            cell = lambda k: f"{m[k]['mean']:+.3g} (p {m[k]['p_holm']:.2g})"
+            lines.append(f"| {name} | {100 * three_posture_share(res):.0f}% | {cell('jumpstart')} | "
+                         f"{cell('time_to_threshold')} | {cell('asymptotic')} | {cell('area_ratio')} |")
+        lines.append("")
+    if figures_dir is not None:
+        lines += figures(results, Path(figures_dir))
+    return "\n".join(lines) + "\n"
+
+
+def figures(results: dict, folder: Path) -> list:
+    """Fig. 11 and Fig. 14 of every result into ``folder``; markdown lines that show them."""
+    from mjx_hexapod import viz
+    from mjx_hexapod.writers import save_figures
+
+    folder.mkdir(parents=True, exist_ok=True)
+    lines = ["## Figures", ""]
+    for label, res in results.items():
+        slug = label.replace("/", "_")
+        t = res["target"]
+        figs = {f"results_{slug}_fig11.png": viz.posture_count_figure(
+                    np.asarray(res["source"]["posture_counts"]), res["config"]["mgg"]["min_postures"],
+                    title=f"Fig. 11, {label}"),
+                f"results_{slug}_fig14.png": viz.transfer_figure(
+                    t["transfer"]["best"], t["transfer"]["mean"], t["scratch"]["best"], t["scratch"]["mean"],
+                    evaluations=t["evaluations"], title=f"Fig. 14, {label}")}
+        save_figures(figs, folder)
+        lines += [f"![{name}](img/{name})" for name in figs] + [""]
+    return lines

@@ -1,0 +1,33 @@
+"""The study runner and the results report at smoke size."""
+
+import json
+
+import pytest
+
+from mjx_hexapod import cli, study
+from mjx_hexapod.config import override
+
+
+def test_study_runs_conditions_resumes_and_reports(tmp_path):
+    base = override(cli.preset_config("smoke"), {"experiment.source_trials": 1, "experiment.generations": 2,
+                                                  "experiment.target_generations": 2,
+                                                  "experiment.generalisation_terrains": 0})
+    out = tmp_path / "study"
+    logs = []
+    index = study.run_study(out, base, ["default", "share0"], "native", progress=False, log=logs.append)
+    assert set(index["conditions"]) == {"default", "share0"}
+    share0 = json.loads((out / "share0" / "results.json").read_text())
+    assert share0["config"]["transfer"]["n_transfer"] == 0
+    # with nothing transferred the two conditions of a seed start from the same population: no jumpstart
+    assert share0["metrics"]["jumpstart"]["per_seed"] == [0.0, 0.0]
+    again = study.run_study(out, base, ["default"], "native", progress=False, log=logs.append)
+    assert any("done already" in line for line in logs) and set(again["conditions"]) == {"default", "share0"}
+    text = study.results_markdown(study.load_results([out]), tmp_path / "img")
+    assert "| the paper says | we measure | holds here? |" in text and "## Ablations" in text
+    assert "study/share0" in text and "Fig. 11: 3-posture individuals" in text
+    assert len(list((tmp_path / "img").glob("*.png"))) == 4
+
+
+def test_unknown_condition_is_refused():
+    with pytest.raises(ValueError, match="condition"):
+        study.condition_config(cli.preset_config("smoke"), "magic")
