@@ -8,13 +8,14 @@
    flags, so it is added only when the installed jaxlib is 0.10.x and only if
    the user has not set it already. GPU programs ignore CPU flags.
 2. Even with the flag, a vmapped MJX rollout of a few dozen rollouts (the
-   window terrain, ``[runs, population]`` batches) hung on a 2-core machine
-   with XLA's CPU thread pool spread over both cores, and ran when the pool
-   was started on one core (``taskset -c 0`` did the same). So, on a machine
-   without an NVIDIA device and with jaxlib 0.10.x, :func:`pin_cpu_pool`
-   starts JAX's CPU client with the process pinned to one core and then
-   restores the affinity: XLA's own threads stay on that core, every thread
-   started later (MuJoCo's native rollout pool) may use all cores.
+   window terrain, ``[runs, population]`` batches) sometimes hung on a
+   2-core machine when XLA's CPU threads ran on both cores at once, and
+   always ran with them on one core (``taskset -c 0``; or with the other
+   core busy). Pinning all of XLA's threads slows every compilation 2-3x,
+   so :func:`serialise_cpu_pool` does it only when an MJX task is made on a
+   CPU (the slow path anyway): it moves every thread the process has to one
+   core, then gives the calling thread its cores back, so threads started
+   later (MuJoCo's native rollout pool) still use all of them.
    ``MJX_HEXAPOD_PIN_XLA=0`` turns it off.
 """
 
@@ -61,27 +62,31 @@ def apply() -> bool:
     return True
 
 
-def pin_cpu_pool() -> bool:
-    """Start JAX's CPU client on one core (see the module docstring); returns whether it did."""
-    if os.environ.get("MJX_HEXAPOD_PIN_XLA", "1") == "0" or not needs_guard() or "jax" in sys.modules:
-        return False
-    if os.path.exists("/dev/nvidiactl") or not hasattr(os, "sched_setaffinity"):
-        return False
-    if os.environ.get("JAX_PLATFORMS", "cpu").split(",")[0] not in ("", "cpu"):
+_SERIALISED = False
+
+
+def serialise_cpu_pool() -> bool:
+    """Move the process's threads (XLA's CPU pool among them) to one core; see the module docstring.
+
+    Only with jaxlib 0.10.x on Linux, once per process; returns whether it is in force.
+    """
+    global _SERIALISED
+    if _SERIALISED:
+        return True
+    if os.environ.get("MJX_HEXAPOD_PIN_XLA", "1") == "0" or not needs_guard() or not hasattr(os, "sched_setaffinity"):
         return False
     cores = os.sched_getaffinity(0)
-    if len(cores) < 2:
+    if len(cores) < 2 or not os.path.isdir("/proc/self/task"):
         return False
-    os.sched_setaffinity(0, {min(cores)})
-    try:
-        import jax
-        import jax.numpy as jnp
-
-        jax.block_until_ready(jnp.zeros(2) + 1)  # the CPU client and its thread pool start here
-    finally:
-        os.sched_setaffinity(0, cores)
+    one = {min(cores)}
+    for tid in os.listdir("/proc/self/task"):
+        try:
+            os.sched_setaffinity(int(tid), one)
+        except OSError:
+            pass
+    os.sched_setaffinity(0, cores)  # this (the calling) thread and the threads it starts later
+    _SERIALISED = True
     return True
 
 
 ACTIVE = apply()
-PINNED = pin_cpu_pool()

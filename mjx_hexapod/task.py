@@ -74,6 +74,10 @@ class HexapodTask:
         window = terrain == "rough" and t.representation == "boxes" and t.mjx_collision == "window"
         self.mx, self.ground, self._native = None, None, None
         if self.backend == "mjx":
+            if jax.default_backend() == "cpu":
+                from mjx_hexapod import _xla_guard
+
+                _xla_guard.serialise_cpu_pool()
             mjx_model = robot.make_model(terrain, self.seed, config, window=window) if window else self.model
             self.mx = rollout.put_model(mjx_model)
             self.ground = rollout.ground_for(mjx_model, terrain_mod.block_table(self.seed, config) if window else None)
