@@ -97,7 +97,8 @@ class FitnessConfig:
     eta_q: float = F(1.0, "weight of f_q, the heading term (Eq. 2)")
     eta_d: float = F(2.0, "weight of f_d, the distance term [1/m] (Eq. 2)")
     worst: float = F(-2.0, "fitness of a failed rollout, below any valid f (f >= -eta_q)")
-    samples: int = F(1, "rollouts per evaluation from perturbed starts (1: the paper's single rollout, unperturbed)")
+    samples: int = F(4, "rollouts per evaluation from perturbed starts, averaged (1: the paper's single rollout, "
+                         "unperturbed; docs/design.md: why 4)")
     aggregate: str = F("mean", "how samples combine: 'mean' or 'quantile'")
     quantile: float = F(0.25, "the quantile of the samples used when aggregate is 'quantile'")
     start_xy: float = F(0.01, "start position perturbation, uniform in +-start_xy [m] (samples > 1)")

@@ -187,7 +187,12 @@ def _rollout_native(native: _Native, chromosomes: Chromosome, offsets, config: C
                                 qpos=f32(b, frames, nq) if record_qpos else None)
 
     def host(postures, length, off):
-        lead = off.shape[:-2]  # vmapped axes in front of the batch (vmap_method="expand_dims")
+        # vmapped axes in front of the batch (vmap_method="expand_dims"): an argument that is not batched
+        # along one of them has size 1 there, so broadcast all three to the common leading shape
+        lead = np.broadcast_shapes(postures.shape[:-3], length.shape[:-1], off.shape[:-2])
+        postures = np.broadcast_to(postures, lead + postures.shape[-3:])
+        length = np.broadcast_to(length, lead + length.shape[-1:])
+        off = np.broadcast_to(off, lead + off.shape[-2:])
         flat = Chromosome(np.asarray(postures).reshape((-1,) + postures.shape[-2:]), np.asarray(length).reshape(-1))
         q = rollout.start_qpos(native.model.key_qpos[0], np.asarray(off, np.float64).reshape(-1, 3))
         traj = rollout.rollout_native(native.model, native.datas, flat, q, config, record_qpos)

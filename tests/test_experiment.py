@@ -230,7 +230,7 @@ def test_source_script_writes_per_run_curves(tmp_path):
     assert (out / "fig10_source_fitness.png").exists() and (out / "fig11_posture_counts.png").exists()
 
 
-LEGACY = ["--mgg.roulette", "shifted", "--fitness.launch_margin", "100", "--fitness.launch_speed", "10000",
+LEGACY = ["--fitness.samples", "1", "--mgg.roulette", "shifted", "--fitness.launch_margin", "100", "--fitness.launch_speed", "10000",
           "--fitness.max_speed", "0.35", "--transfer.knowledge", "harmonic", "--control.solver_iterations", "1",
           "--control.ls_iterations", "4", "--robot.contact_solref", "[0.01, 1]", "--terrain.block_height",
           "[0.01, 0.025]", "--experiment.generalisation_terrains", "0"]

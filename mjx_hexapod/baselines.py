@@ -1,0 +1,156 @@
+"""Baselines at equal evaluations: evosax strategies through :class:`HexapodTask`, beside MGG.
+
+Every method gets the same task (flat source or rough target), the same
+fitness (Eq. 2, ``fitness.samples`` rollouts), the same number of
+evaluations per run and the same runs. MGG searches the variable-length
+chromosomes of the paper; the evosax strategies search a fixed genome of
+``postures`` postures, 18 numbers in [0, 1] each mapped to Table I
+(:meth:`HexapodTask.from_vector`), the setting of a fixed-length optimiser.
+A strategy with population ``lambda`` runs ``budget // lambda`` generations
+(``lambda`` = MGG's children per generation by default, so a generation
+costs the same).
+
+evosax is an optional extra (``pip install -e ".[baselines]"``): it is
+imported only when a strategy runs.
+"""
+
+from __future__ import annotations
+
+import time
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from mjx_hexapod import evolution, pipeline
+from mjx_hexapod.config import Config
+from mjx_hexapod.task import HexapodTask
+
+STRATEGIES = ("CMA_ES", "SimpleGA", "Open_ES")
+
+
+def budget(config: Config) -> int:
+    """Evaluations of one MGG run: the initial population plus every generation's children."""
+    g = config.mgg
+    return g.population + config.experiment.generations * g.families * g.offspring
+
+
+def _evosax(name: str, population: int, dims: int):
+    try:
+        from evosax import algorithms
+    except ImportError as err:  # pragma: no cover - depends on the extra
+        raise ImportError("the baselines need evosax: pip install -e \".[baselines]\"") from err
+    cls = getattr(algorithms, name)
+    return cls(population_size=population, solution=jnp.zeros(dims))
+
+
+def run_evosax(name: str, task: HexapodTask, keys, evaluations: int, population: int, postures: int = 3):
+    """``best[R, G + 1]`` (best fitness so far after each generation) and evaluations ``[G + 1]``.
+
+    ``keys [R]``: one run each. Fitness is maximised (evosax minimises ``-f``).
+    """
+    dims = postures * 18
+    strategy = _evosax(name, population, dims)
+    params = strategy.default_params
+    if name == "CMA_ES":
+        params = params.replace(std_init=jnp.asarray(0.25))
+    elif name == "Open_ES":
+        params = params.replace(std_init=jnp.asarray(0.1)) if hasattr(params, "std_init") else params
+    first = population if name == "SimpleGA" else 1  # evaluations before the first generation
+    gens = max(1, (evaluations - first) // population)
+
+    def fitness(x, key):
+        return task.evaluate(task.from_vector(x, postures), key).total
+
+    def one_run(key):
+        k_init, k_pop, k_loop = jax.random.split(key, 3)
+        if name == "SimpleGA":
+            pop = jax.random.uniform(k_pop, (population, dims))
+            fit0 = fitness(pop, jax.random.fold_in(k_pop, 1))
+            state = strategy.init(k_init, pop, -fit0, params)
+        else:
+            fit0 = fitness(jnp.full((1, dims), 0.5), jax.random.fold_in(k_pop, 1))
+            state = strategy.init(k_init, jnp.full((dims,), 0.5), params)
+        best0 = jnp.max(fit0)
+
+        def step(carry, k):
+            state, best = carry
+            k_ask, k_eval, k_tell = jax.random.split(k, 3)
+            x, state = strategy.ask(k_ask, state, params)
+            f = fitness(jnp.clip(x, 0.0, 1.0), k_eval)
+            state, _ = strategy.tell(k_tell, x, -f, state, params)
+            best = jnp.maximum(best, jnp.max(f))
+            return (state, best), best
+
+        _, curve = jax.lax.scan(step, (state, best0), jax.random.split(k_loop, gens))
+        return jnp.concatenate([best0[None], curve])
+
+    curves = jax.jit(jax.vmap(one_run))(keys)
+    evals = np.concatenate([[first], first + population * np.arange(1, gens + 1)])
+    return np.asarray(curves), evals
+
+
+def run_mgg(task: HexapodTask, keys, config: Config):
+    """MGG from scratch on ``task`` (no transfer): ``best[R, G + 1]`` and evaluations ``[G + 1]``."""
+    init = jax.jit(lambda k, t: evolution.init_runs(k, t.evaluate, config))(keys, task)
+    params = evolution.make_strategy(config).default_params
+    g = config.experiment.generations
+    _, st = jax.jit(lambda s, t, p: evolution.run_block(s, t.evaluate, p, g, config))(init, task, params)
+    best = np.concatenate([np.asarray(init.fitness).max(-1)[None], np.asarray(st.best)], 0)  # [G + 1, R]
+    evals = config.mgg.population + np.arange(g + 1) * config.mgg.families * config.mgg.offspring
+    return best.T, evals
+
+
+def compare(config: Config, strategies=STRATEGIES, tasks=("source", "target"), backend: str = "auto",
+            postures: int = 3, log=print) -> dict:
+    """Every strategy and MGG on each task at MGG's evaluation budget; returns curves and a summary."""
+    from mjx_hexapod import metrics
+
+    e = config.experiment
+    n = e.seeds * e.source_trials
+    out = {"budget": budget(config), "runs": n, "postures": postures, "tasks": {}}
+    for name in tasks:
+        task = HexapodTask("flat" if name == "source" else "rough", e.terrain_seed, config, backend)
+        keys = pipeline.source_keys(config) if name == "source" else jax.random.split(jax.random.key(7), n)
+        rows = {}
+        t0 = time.time()
+        best, evals = run_mgg(task, keys, config)
+        rows["MGG"] = {"best": best.tolist(), "evaluations": evals.tolist(), "seconds": time.time() - t0}
+        lam = config.mgg.families * config.mgg.offspring
+        for s in strategies:
+            t0 = time.time()
+            b, ev = run_evosax(s, task, keys, budget(config), max(lam, 4), postures)
+            rows[s] = {"best": b.tolist(), "evaluations": ev.tolist(), "seconds": time.time() - t0}
+        for s, r in rows.items():
+            final = np.asarray(r["best"])[:, -1]
+            r["final"] = metrics.summary(final)
+            log(f"{name}: {s:<9} final best {final.mean():.3f} [{r['final']['ci95'][0]:.3f}, "
+                f"{r['final']['ci95'][1]:.3f}] at {r['evaluations'][-1]} evaluations ({r['seconds']:.0f} s)")
+        out["tasks"][name] = rows
+    return out
+
+
+def table(res: dict) -> str:
+    lines = [f"| task | method | final best f (mean, 95% CI over {res['runs']} runs) | evaluations |",
+             "|---|---|---|---:|"]
+    for task, rows in res["tasks"].items():
+        for s, r in rows.items():
+            f = r["final"]
+            lines.append(f"| {task} | {s} | {f['mean']:.3f} [{f['ci95'][0]:.3f}, {f['ci95'][1]:.3f}] | "
+                         f"{r['evaluations'][-1]} |")
+    return "\n".join(lines)
+
+
+def figure(res: dict):
+    from mjx_hexapod import viz
+
+    plt = viz._plt()
+    fig, axes = plt.subplots(1, len(res["tasks"]), figsize=(6 * len(res["tasks"]), 4), squeeze=False)
+    for ax, (task, rows) in zip(axes[0], res["tasks"].items()):
+        for s, r in rows.items():
+            viz._curve(ax, np.asarray(r["evaluations"]), np.asarray(r["best"]), s)
+        ax.set(xlabel="evaluations", ylabel="best fitness so far", title=f"{task} task")
+        ax.legend(fontsize=8)
+        viz._note(ax, res["runs"])
+    fig.tight_layout()
+    return fig
