@@ -69,6 +69,11 @@ def _parse_value(text: str, kind: type):
     return text
 
 
+def _escape(text: str) -> str:
+    """argparse %-formats help strings: a literal ``%`` (as in "10-20%") must be doubled."""
+    return text.replace("%", "%%")
+
+
 def _presets_text() -> str:
     lines = ["presets (each sets only the fields listed; everything else is the paper's default):"]
     for name, fields in PRESETS.items():
@@ -97,7 +102,7 @@ def build_parser(description: str, preset_default: str = "paper", tasks=("source
     for short, full in SHORT.items():
         if source_only and full.startswith(TARGET_ONLY):
             continue
-        p.add_argument(f"--{short}", dest=full, default=None, metavar="N", help=f"{helps[full]} (= --{full})")
+        p.add_argument(f"--{short}", dest=full, default=None, metavar="N", help=_escape(f"{helps[full]} (= --{full})"))
     groups = {}
     for key, kind in field_types().items():
         section, field = key.split(".")
@@ -107,7 +112,7 @@ def build_parser(description: str, preset_default: str = "paper", tasks=("source
             groups[section] = p.add_argument_group(f"{section} options")
         default = json.dumps(base[section][field])
         groups[section].add_argument(f"--{key}", dest=key, default=None, metavar=kind.__name__.upper(),
-                                     help=f"{helps[key]}; default {default}")
+                                     help=_escape(f"{helps[key]}; default {default}"))
     return p
 
 

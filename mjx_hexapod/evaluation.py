@@ -86,22 +86,28 @@ class PackedEvaluator:
             lambda x, k: task.evaluate(x, k, perturb=perturb))(pop, keys))
 
     def __call__(self, task: HexapodTask, gaits: Chromosome, copies: int, key, perturb: bool = True) -> Fitness:
-        """Fitness ``[G, copies]`` of every gait from ``copies`` starts (each of ``fitness.samples`` rollouts)."""
+        """Fitness ``[G, copies]`` of every gait from ``copies`` starts (each of ``fitness.samples`` rollouts).
+
+        Copy ``c`` of every gait runs in row ``c`` of the program with key ``fold_in(key, c)``: one call's
+        chromosomes share their starts (common random numbers), so copies must sit in different rows to see
+        different starts, and gaits compared copy by copy see the same ones.
+        """
         g = gaits.length.shape[0]
-        slots = self.runs * self.population
-        want = g * copies
-        order = np.arange(want) // copies  # slot -> gait
-        out = []
-        for start in range(0, want, slots):
-            idx = order[start:start + slots]
-            pad = np.concatenate([idx, np.zeros(slots - len(idx), int)])
-            pop = jax.tree.map(lambda x: jnp.asarray(np.asarray(x)[pad]).reshape((self.runs, self.population)
-                                                                                  + x.shape[1:]), gaits)
-            keys = jax.random.split(jax.random.fold_in(key, start), self.runs)
-            fit = self.evaluate_runs(task, pop, keys, jnp.float32(perturb))
-            out.append(jax.tree.map(lambda x: np.asarray(x).reshape(-1)[:len(idx)], fit))
-        fit = jax.tree.map(lambda *xs: np.concatenate(xs), *out)
-        return jax.tree.map(lambda x: x.reshape(g, copies), fit)
+        host = jax.tree.map(np.asarray, gaits)
+        rows = []
+        for c0 in range(0, copies, self.runs):
+            cols = []
+            for g0 in range(0, g, self.population):
+                idx = np.arange(g0, min(g0 + self.population, g))
+                pad = np.concatenate([idx, np.zeros(self.population - len(idx), int)])
+                pop = jax.tree.map(lambda x: jnp.asarray(np.broadcast_to(x[pad], (self.runs,) + x[pad].shape)), host)
+                keys = jnp.stack([jax.random.fold_in(key, min(c0 + r, copies - 1)) for r in range(self.runs)])
+                fit = self.evaluate_runs(task, pop, keys, jnp.float32(perturb))
+                cols.append(jax.tree.map(lambda x: np.asarray(x)[:, :len(idx)], fit))  # [runs, gaits of block]
+            block = jax.tree.map(lambda *xs: np.concatenate(xs, 1), *cols)  # [runs, G]
+            rows.append(jax.tree.map(lambda x: x[:min(self.runs, copies - c0)], block))
+        fit = jax.tree.map(lambda *xs: np.concatenate(xs, 0), *rows)  # [copies, G]
+        return jax.tree.map(lambda x: np.ascontiguousarray(x.T), fit)
 
 
 def fidelity_checks(groups: dict, experiment, key) -> dict:

@@ -420,8 +420,8 @@ class Experiment:
         self._interrupt = True
         chunk = chunk_length(self.config.experiment.block)
         eta = f"about {math.ceil(self._seconds_per_gen * chunk)} s" if self._seconds_per_gen else "a moment"
-        self.log(f"\nSIGINT: finishing the current chunk of {chunk} generations ({eta}), then saving a "
-                 "checkpoint; press Ctrl-C again to stop at once")
+        print(f"\nSIGINT: finishing the current chunk of {chunk} generations ({eta}), then saving a "
+              "checkpoint; press Ctrl-C again to stop at once", file=sys.stderr, flush=True)
 
     def execute(self, handle_sigint: bool = True) -> dict:
         """Run (or continue) every stage; returns the results dict (also written as results.json)."""

@@ -212,7 +212,9 @@ def _trajectories_flat(task: HexapodTask, chromosomes: Chromosome, key, samples:
     flat = chromosomes.reshape(-1)
     n = flat.length.shape[0]
     reps = jax.tree.map(lambda x: jnp.repeat(x, samples, 0), flat)
-    offsets = task.start_offsets(key, n, samples, perturb)
+    # common random numbers: every chromosome of the call starts from the same ``samples`` starts, so a
+    # gait's fitness does not depend on where it sits in the batch (nor on the batch's size)
+    offsets = jnp.tile(task.start_offsets(key, 1, samples, perturb), (n, 1))
     traj = task.rollout(reps, offsets, record_qpos)
     per = fitness(traj, task.config, task.area_half_width, task.launch_height)
     full = shape + (samples,)

@@ -65,7 +65,7 @@ import jax, jax.numpy as jnp
 s = MGG(population_size=4, num_offspring=2, variation=gaussian_variation(0.1))
 st = s.init(None, jnp.zeros((4, 3)), jnp.zeros(4), s.default_params)
 loaded = sorted(m for m in sys.modules if m.startswith("mjx_hexapod"))
-assert loaded == ["mjx_hexapod", "mjx_hexapod._xla_guard", "mjx_hexapod.mgg"], loaded
+assert loaded == ["mjx_hexapod", "mjx_hexapod._gl", "mjx_hexapod._xla_guard", "mjx_hexapod.mgg"], loaded
 assert not any(m.startswith("mujoco") and sys.modules[m] is not None for m in sys.modules)
 print("LAYERING OK")
 """

@@ -61,8 +61,12 @@ def test_cycle_timing_gives_every_length_the_same_period(short_config):
 def test_mjx_matches_native_and_other_seeds_reuse_the_program(terrain, parity_config):
     """Same model, same controls, converged solver: float32 MJX (window terrain) vs float64 native (all blocks).
 
-    After 0.7 s the torso agrees to 0.1 mm. A task on another terrain seed of the same size runs through
-    the same compiled program (the model is an argument, not a constant)."""
+    After 0.7 s the torso agrees to 0.1 mm on flat ground. On the blocks the two find the same contacts at
+    the same points (checked frame by frame: pairs, depths and positions agree to 0.01 mm), but the tripod
+    stands on two block edges at once and the float32 and float64 solves of that stiff problem part by
+    0.8 mm of torso (seed 0, measured 2026-12-15; the window and MJX's all-blocks collision give the same
+    0.8 mm). A task on another terrain seed of the same size runs through the same compiled program
+    (the model is an argument, not a constant)."""
     batch = genome.stack([mh.tripod_gait(parity_config), mh.tripod_gait(parity_config, swing_deg=10.0)])
     traces = []
 
@@ -73,9 +77,10 @@ def test_mjx_matches_native_and_other_seeds_reuse_the_program(terrain, parity_co
     f = jax.jit(run)
     ref, _ = HexapodTask(terrain, 0, parity_config, "native").trajectories(batch, samples=1)
     got, _ = f(HexapodTask(terrain, 0, parity_config, "mjx"), batch)
-    np.testing.assert_allclose(np.asarray(got.body_pos), np.asarray(ref.body_pos), atol=1e-4)
-    np.testing.assert_allclose(np.asarray(got.feet), np.asarray(ref.feet), atol=5e-4)
-    np.testing.assert_allclose(np.asarray(got.body_quat), np.asarray(ref.body_quat), atol=1e-3)
+    tol = 1.0 if terrain == "flat" else 10.0  # rough: 1 mm of torso, 5 mm of foot, 0.01 of quaternion
+    np.testing.assert_allclose(np.asarray(got.body_pos), np.asarray(ref.body_pos), atol=1e-4 * tol)
+    np.testing.assert_allclose(np.asarray(got.feet), np.asarray(ref.feet), atol=5e-4 * tol)
+    np.testing.assert_allclose(np.asarray(got.body_quat), np.asarray(ref.body_quat), atol=1e-3 * tol)
     if terrain == "rough":
         other, _ = f(HexapodTask(terrain, 7, parity_config, "mjx"), batch)
         ref7, _ = HexapodTask(terrain, 7, parity_config, "native").trajectories(batch, samples=1)

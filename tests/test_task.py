@@ -21,10 +21,11 @@ def test_evaluate_under_jit_and_vmap_on_native(native_flat, short_config):
     jitted = jax.jit(lambda t, c: t.evaluate(c))(native_flat, g)
     np.testing.assert_array_equal(np.asarray(plain.total), np.asarray(jitted.total))
     runs = jax.tree.map(lambda x: jnp.stack([x, x[::-1]]), g)  # [2 runs, 2 gaits]
-    keys = jax.random.split(jax.random.key(0), 2)
+    keys = jnp.stack([jax.random.key(0)] * 2)  # the key evaluate() uses by default
     per_run = jax.jit(jax.vmap(lambda c, k: native_flat.evaluate(c, k)))(runs, keys)
     assert per_run.total.shape == (2, 2)
     np.testing.assert_array_equal(np.asarray(per_run.total[0]), np.asarray(plain.total))
+    # common random numbers: a gait's fitness does not depend on its place in the batch
     np.testing.assert_array_equal(np.asarray(per_run.total[1]), np.asarray(plain.total)[::-1])
 
 

@@ -31,10 +31,11 @@ NO_GL = textwrap.dedent('''
 
 @pytest.mark.filterwarnings("ignore:os.fork:RuntimeWarning")  # imageio-ffmpeg reads the clip back in this process
 def test_video_shows_the_scored_rollout(tmp_path, short_config):
-    """The renderer replays exactly the recorded states: its torso path equals the scored one to 1 mm."""
+    """The video shows the unperturbed start (the one rollout of ``samples=1``), and the renderer replays
+    exactly the recorded states: its torso path equals the scored one to 1 mm."""
     task = HexapodTask("rough", 0, short_config, "native")
     roll = evaluation.video_rollout(task, mh.tripod_gait(short_config))
-    scored = task.evaluate(jax.tree.map(lambda x: x[None], mh.tripod_gait(short_config)))
+    scored = task.evaluate(jax.tree.map(lambda x: x[None], mh.tripod_gait(short_config)), samples=1)
     assert roll.fitness == pytest.approx(float(scored.total[0]), abs=1e-6) and not roll.failed
     fps = 1.0 / (short_config.control.record_every * short_config.control.timestep)
     r = render.render_video(robot.mjcf("rough", 0, short_config), roll.qpos, tmp_path / "clip.mp4", fps,
