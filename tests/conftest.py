@@ -36,3 +36,28 @@ def short_config():
 def parity_config():
     """Converged solver (10 Newton iterations), so MJX and native solve the same problem."""
     return short(solver_iterations=10, ls_iterations=10)
+
+
+SMOKE = ["--preset", "smoke", "--backend", "native", "--no-progress"]
+
+
+def script_env():
+    e = dict(os.environ)
+    root = os.path.join(os.path.dirname(__file__), "..")
+    e["PYTHONPATH"] = os.path.abspath(root) + os.pathsep + e.get("PYTHONPATH", "")
+    e["PYTHONUNBUFFERED"] = "1"
+    return e
+
+
+@pytest.fixture(scope="session")
+def smoke_run(tmp_path_factory):
+    """One ``experiments/transfer.py --preset smoke`` run, shared by the experiment, study and notebook tests:
+    ``(run folder, CompletedProcess)``."""
+    import subprocess
+    import sys
+    root = os.path.abspath(os.path.join(os.path.dirname(__file__), ".."))
+    out = tmp_path_factory.mktemp("ref") / "run"
+    p = subprocess.run([sys.executable, os.path.join(root, "experiments", "transfer.py"), *SMOKE, "--out", str(out)],
+                       capture_output=True, text=True, timeout=300, env=script_env(), cwd=root)
+    assert p.returncode == 0, p.stderr[-3000:]
+    return out, p

@@ -33,11 +33,8 @@ def run(*args, timeout=300):
 
 
 @pytest.fixture(scope="session")
-def reference(tmp_path_factory):
-    out = tmp_path_factory.mktemp("ref") / "run"
-    p = run(*BASE, "--out", str(out))
-    assert p.returncode == 0, p.stderr[-3000:]
-    return out, p
+def reference(smoke_run):
+    return smoke_run
 
 
 def comparable(out: Path) -> dict:
@@ -60,7 +57,7 @@ def test_smoke_run_writes_everything(reference):
     assert r["evaluations"][0] == 20 and np.all(np.diff(r["evaluations"]) == 4)  # smoke: 4 offspring
     for k in ("jumpstart", "time_to_threshold", "asymptotic", "area_ratio"):
         m = r["metrics"][k]
-        assert len(m["per_seed"]) == seeds and len(m["ci95"]) == 2 and 0 <= m["p_value"] <= 1
+        assert len(m["per_seed"]) == seeds and len(m["ci95"]) == 2 and m["p_value"] >= m["min_p"] in (0.5, 1.0)
     assert "threshold" in r["metrics"]
     assert np.shape(r["generalisation"]["transfer"]) == (seeds, 1)
     # best fitness never decreases in any run
@@ -158,7 +155,8 @@ KILL_POINTS = {
 }
 
 
-@pytest.mark.parametrize("point", list(KILL_POINTS))
+@pytest.mark.parametrize("point", [pytest.param(p, marks=[] if p == "during_a_save" else [pytest.mark.slow])
+                                   for p in KILL_POINTS])  # CI: one kill point (SIGINT covers the first block)
 def test_sigkill_then_resume_is_bit_identical(reference, tmp_path, point):
     out = tmp_path / "run"
     proc = subprocess.Popen(cmd(*BASE, "--out", str(out)), stdout=subprocess.PIPE, stderr=subprocess.PIPE,

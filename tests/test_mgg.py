@@ -149,3 +149,15 @@ def test_bad_sizes_are_refused():
         MGG(population_size=20, num_families=11, variation=gaussian_variation())
     with pytest.raises(ValueError, match="roulette"):
         MGG(variation=gaussian_variation(), roulette="rank")
+
+
+def test_readme_example_runs_and_solves_the_toy_problem():
+    """The README's MGG example, executed as written."""
+    import pathlib
+    import re
+    readme = (pathlib.Path(__file__).resolve().parents[1] / "README.md").read_text()
+    block = next(b for b in re.findall(r"```python\n(.*?)```", readme, re.S) if "MGG(" in b)
+    scope: dict = {}
+    exec(compile(block.replace("print(", "_ = ("), "README.md", "exec"), scope)
+    assert float(scope["metrics"].best_fitness) > -0.2  # from about -8 at the start (8 N(0,1) numbers)
+    assert int(scope["state"].generation) == 300

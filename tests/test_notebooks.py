@@ -26,15 +26,21 @@ def test_ipynb_matches_py(name):
     assert [c.source for c in py.cells] == [c.source for c in ipynb.cells], f"run: jupytext --sync notebooks/{name}.py"
 
 
-@pytest.mark.parametrize("name", NOTEBOOKS)
-def test_notebook_runs_without_a_run_folder(name, tmp_path):
+@pytest.mark.parametrize("name,own_run", [("fitness_landscape", False), ("transfer_anatomy", True)])
+def test_notebook_runs(name, own_run, smoke_run, tmp_path):
+    """fitness_landscape on the shared smoke run folder (read-only); transfer_anatomy with no run folder, so it
+    makes its small run itself (each notebook takes either path the same way)."""
     nb = jupytext.read(ROOT / "notebooks" / f"{name}.py")
     params = {"save_dir": str(tmp_path)}
+    if not own_run:
+        params["run_dir"] = str(smoke_run[0])
     if name == "fitness_landscape":
         params["grid"] = 3
     with_parameters(nb, **params)
+    before = sorted((p.name, p.stat().st_mtime_ns) for p in smoke_run[0].rglob("*"))
     NotebookClient(nb, timeout=600, kernel_name="python3", resources={"metadata": {"path": str(ROOT)}}).execute()
     pngs = sorted(p.name for p in tmp_path.glob("*.png"))
     assert len(pngs) >= 3, pngs
     errors = [o for c in nb.cells if c.cell_type == "code" for o in c.get("outputs", []) if o.output_type == "error"]
     assert not errors
+    assert sorted((p.name, p.stat().st_mtime_ns) for p in smoke_run[0].rglob("*")) == before  # read-only

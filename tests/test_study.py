@@ -1,6 +1,7 @@
 """The study runner and the results report at smoke size."""
 
 import json
+import shutil
 
 import pytest
 
@@ -8,6 +9,26 @@ from mjx_hexapod import cli, study
 from mjx_hexapod.config import override
 
 
+def test_study_continues_runs_one_condition_and_reports(smoke_run, tmp_path):
+    """CI size: the shared smoke run stands in for a finished ``default`` condition; ``share0`` runs."""
+    base = cli.preset_config("smoke")
+    out = tmp_path / "study"
+    shutil.copytree(smoke_run[0], out / "default")
+    logs = []
+    index = study.run_study(out, base, ["default", "share0"], "native", progress=False, log=logs.append)
+    assert any(line.startswith("default: done already") for line in logs)
+    assert set(index["conditions"]) == {"default", "share0"} and index["conditions"]["share0"]["wall_s"] > 0
+    share0 = json.loads((out / "share0" / "results.json").read_text())
+    assert share0["config"]["transfer"]["n_transfer"] == 0
+    # with nothing transferred the two conditions of a seed start from the same population: no jumpstart
+    assert share0["metrics"]["jumpstart"]["per_seed"] == [0.0, 0.0]
+    text = study.results_markdown(study.load_results([out]), tmp_path / "img")
+    assert "| the paper says | we measure | holds here? |" in text and "## Ablations" in text
+    assert "study/share0" in text and "Fig. 11: 3-posture individuals" in text
+    assert len(list((tmp_path / "img").glob("*.png"))) == 4
+
+
+@pytest.mark.slow
 def test_study_runs_conditions_resumes_and_reports(tmp_path):
     base = override(cli.preset_config("smoke"), {"experiment.source_trials": 1, "experiment.generations": 2,
                                                   "experiment.target_generations": 2,
