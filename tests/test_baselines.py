@@ -1,0 +1,46 @@
+"""Baselines at equal evaluations: the budget arithmetic (no evosax needed) and the script where evosax is installed."""
+
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from mjx_hexapod import baselines, cli
+from mjx_hexapod.config import override
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def test_budget_is_mggs_evaluations_per_run():
+    cfg = override(cli.preset_config("smoke"), {"mgg.families": 3, "experiment.generations": 7})
+    assert baselines.budget(cfg) == 20 + 7 * 3 * 4  # population + generations x families x offspring (smoke: 4)
+
+
+def test_script_runs_mgg_and_evosax_at_equal_evaluations(tmp_path):
+    pytest.importorskip("evosax")
+    from conftest import script_env
+
+    out = tmp_path / "baselines"
+    p = subprocess.run([sys.executable, str(ROOT / "experiments" / "baselines.py"), "--preset", "smoke",
+                        "--backend", "native", "--no-progress", "--seeds", "2", "--source-trials", "1",
+                        "--generations", "3", "--tasks", "source", "--strategies", "CMA_ES", "SimpleGA",
+                        "--out", str(out)], capture_output=True, text=True, timeout=400, env=script_env(), cwd=ROOT)
+    assert p.returncode == 0, p.stderr[-3000:]
+    res = json.loads((out / "baselines.json").read_text())
+    budget = 20 + 3 * 1 * 4
+    assert res["budget"] == budget and res["runs"] == 2
+    rows = res["tasks"]["source"]
+    assert set(rows) == {"MGG", "CMA_ES", "SimpleGA"}
+    assert rows["MGG"]["evaluations"][-1] == budget
+    for name in ("CMA_ES", "SimpleGA"):
+        used = rows[name]["evaluations"][-1]
+        assert budget - 4 < used <= budget, (name, used)  # whole generations of 4 within MGG's budget
+    for r in rows.values():
+        best = np.asarray(r["best"])
+        assert best.shape[0] == 2 and np.all(np.diff(best, axis=1) >= 0)  # best so far never decreases
+        assert np.all(np.isfinite(best))
+    assert "| source | CMA_ES |" in (out / "baselines.md").read_text()
+    assert (out / "baselines.png").stat().st_size > 10_000
