@@ -49,6 +49,8 @@ def main():
     o = fid["overall"]
     print(f"overall (other backend and converged solver): median drop {o['median_drop']:+.1%}, "
           f"worst {o['worst_drop']:+.1%}, gaits with a failed rollout: {o['failed_gaits']}")
+    print(f"of which the simulator (against the run's own physics from the same starts): median "
+          f"{o['simulator_median_drop']:+.1%}, worst {o['simulator_worst_drop']:+.1%}")
     if a.json:
         a.json.write_text(json.dumps(fid, indent=1))
     return 0

@@ -150,13 +150,17 @@ def summary_table(res: dict) -> str:
                          f"{g['transfer_mean']:.3f}, scratch {g['scratch_mean']:.3f} (p = {g['test']['p_value']:.3g})")
     fid = res.get("fidelity")
     if fid:
-        lines.append("fidelity (best gaits simulated again; drop = (GA - re-evaluated) / |GA|):")
+        lines.append("fidelity (best gaits simulated again; drop = (GA - re-evaluated) / |GA|; in brackets the "
+                     "drop against the run's own physics from the same starts, i.e. what the simulator changes):")
         for name, checks in fid.items():
             if name == "overall":
                 continue
-            parts = [f"{c} median {checks[c]['median_drop']:+.1%} worst {checks[c]['worst_drop']:+.1%} "
-                     f"failed rollouts {checks[c]['failed_rollouts']}/{checks[c]['rollouts']}"
-                     for c in checks]
+            parts = []
+            for c, v in checks.items():
+                vs = v.get("vs_same_starts")
+                sim = f" [{vs['median_drop']:+.1%} / {vs['worst_drop']:+.1%}]" if vs else ""
+                parts.append(f"{c} median {v['median_drop']:+.1%} worst {v['worst_drop']:+.1%}{sim} "
+                             f"failed rollouts {v['failed_rollouts']}/{v['rollouts']}")
             lines.append(f"  {name:<16} " + "; ".join(parts))
     for task in ("source", "target"):
         f = (res.get(task) or {}).get("failures")

@@ -110,27 +110,40 @@ class PackedEvaluator:
         return jax.tree.map(lambda x: np.ascontiguousarray(x.T), fit)
 
 
-def fidelity_checks(groups: dict, experiment, key) -> dict:
+def fidelity_checks(groups: dict, experiment, key, other_backend: str | None = None) -> dict:
     """The second look at every group of best gaits.
 
     ``groups``: ``{name: (task name, Chromosome[G], ga_fitness[G])}`` with task
     name "source" or "target". Returns ``{name: {check: summary}}`` plus an
-    ``"overall"`` summary of the backend and converged checks.
+    ``"overall"`` summary of the backend and converged checks. ``other_backend``:
+    the backend of the ``other_backend`` check (default: the one the run did not use).
     """
     cfg = experiment.config
     e = cfg.experiment
     out: dict = {}
-    other = "native" if experiment.backend == "mjx" else "mjx"
+    other = other_backend or ("native" if experiment.backend == "mjx" else "mjx")
     conv_cfg = converged_config(cfg)
     for gi, (name, (task_name, gaits, ga)) in enumerate(groups.items()):
         k = jax.random.fold_in(key, gi)
         ga = np.asarray(ga, float)
         res = {}
-        for ci, (check, task, samples) in enumerate((
-                ("other_backend", experiment.task(task_name, backend=other), cfg.fitness.samples),
-                ("converged", experiment.task(task_name, backend="native", config=conv_cfg), cfg.fitness.samples))):
-            fit = task.evaluate(gaits, jax.random.fold_in(k, ci), samples=samples)
-            res[check] = {**_summary(ga, np.asarray(fit.total), np.asarray(fit.failures), len(ga) * samples),
+        # the run's own physics and the two other physics from the same new starts: the drop of the other
+        # backend and of the converged solver against ``same_starts`` is what the simulator changes; the drop
+        # of ``same_starts`` against the GA fitness is what the starts change (the GA kept lucky draws)
+        k_same = jax.random.fold_in(k, 0)
+        own = experiment.task(task_name)
+        base = own.evaluate(gaits, k_same)
+        base_total = np.asarray(base.total)
+        res["same_starts"] = {**_summary(ga, base_total, np.asarray(base.failures), len(ga) * cfg.fitness.samples),
+                              "causes": _causes(base), "backend": own.backend}
+        for check, task in (("other_backend", experiment.task(task_name, backend=other)),
+                            ("converged", experiment.task(task_name, backend="native", config=conv_cfg))):
+            fit = task.evaluate(gaits, k_same)
+            total = np.asarray(fit.total)
+            vs = relative_drop(base_total, total)
+            res[check] = {**_summary(ga, total, np.asarray(fit.failures), len(ga) * cfg.fitness.samples),
+                          "vs_same_starts": {"drop": [float(x) for x in vs], "median_drop": float(np.median(vs)),
+                                             "worst_drop": float(np.max(vs))},
                           "causes": _causes(fit), "backend": task.backend,
                           "timestep": task.config.control.timestep,
                           "solver_iterations": task.config.control.solver_iterations}
@@ -153,8 +166,11 @@ def fidelity_checks(groups: dict, experiment, key) -> dict:
         out[name] = res
     drops = np.concatenate([np.asarray(out[n][c]["drop"]) for n in out for c in ("other_backend", "converged")])
     fails = sum(out[n][c]["failed_gaits"] for n in out for c in ("other_backend", "converged"))
+    sim = np.concatenate([np.asarray(out[n][c]["vs_same_starts"]["drop"]) for n in out
+                          for c in ("other_backend", "converged")])
     out["overall"] = {"median_drop": float(np.median(drops)), "worst_drop": float(np.max(drops)),
-                      "failed_gaits": int(fails), "checks": ["other_backend", "converged"]}
+                      "failed_gaits": int(fails), "checks": ["other_backend", "converged"],
+                      "simulator_median_drop": float(np.median(sim)), "simulator_worst_drop": float(np.max(sim))}
     return out
 
 
