@@ -11,10 +11,17 @@ the paper's algorithm exactly):
 1. ``ask``: draw ``2K`` distinct individuals at random (without replacement)
    and pair them; each pair makes ``num_offspring`` children with
    ``variation``. ``x`` is the ``K * num_offspring`` children, family-major.
-2. the caller evaluates ``x`` (parents are never re-evaluated);
+2. the caller evaluates ``x`` (parents are never re-evaluated: the paper);
 3. ``tell``: each family is its children plus both parents; the family's
    best and one more member drawn by roulette from the rest replace the two
    parents in the population.
+
+``reevaluate_parents=True`` (for noisy fitness) appends the ``2K`` parents to
+``x`` (after the children, pair by pair), so they are evaluated again beside
+their children, from the same random starts where the caller uses common
+random numbers, and ``tell`` compares the family on those fresh values and
+stores them: a survivor keeps no lucky draw from an earlier generation.
+Each generation then costs ``K * (num_offspring + 2)`` evaluations.
 
 Roulette (``roulette=``):
 
@@ -34,7 +41,7 @@ Usage::
     strategy = MGG(population_size=20, num_offspring=10, num_families=1, variation=variation)
     params = strategy.default_params
     state = strategy.init(key, population, fitness, params)
-    x, state = strategy.ask(key, state, params)           # x: [K * C, ...]
+    x, state = strategy.ask(key, state, params)           # x: [K * C, ...] (+ 2K parents if re-evaluated)
     state, metrics = strategy.tell(key, x, fitness, state, params)
 """
 
@@ -95,7 +102,7 @@ class MGG:
 
     def __init__(self, population_size: int = 20, num_offspring: int = 10, num_families: int = 1,
                  variation: Variation | None = None, roulette: str = "proportional",
-                 roulette_floor: float = 0.0, roulette_eps: float = 1e-3):
+                 roulette_floor: float = 0.0, roulette_eps: float = 1e-3, reevaluate_parents: bool = False):
         if population_size < 2:
             raise ValueError(f"population_size={population_size} is not allowed: >= 2")
         if num_offspring < 1:
@@ -114,10 +121,12 @@ class MGG:
         self.roulette = roulette
         self._floor = roulette_floor
         self._eps = roulette_eps
+        self.reevaluate_parents = bool(reevaluate_parents)
 
     @property
     def num_children(self) -> int:
-        return self.num_families * self.num_offspring
+        """Individuals in ``x`` (evaluations per generation): children, plus the parents if re-evaluated."""
+        return self.num_families * (self.num_offspring + 2 * self.reevaluate_parents)
 
     @property
     def default_params(self) -> MGGParams:
@@ -136,18 +145,24 @@ class MGG:
                         generation=jnp.zeros((), jnp.int32), evaluations=jnp.asarray(n, jnp.int32))
 
     def ask(self, key, state: MGGState, params: MGGParams):
-        """Children ``x`` (leading axis ``K * num_offspring``, family-major) and the state with the pairs."""
+        """``x``: the children (``K * num_offspring``, family-major), then the ``2K`` parents pair by pair if
+        ``reevaluate_parents``; and the state with the pairs."""
         k_perm, k_child = jax.random.split(key)
         perm = jax.random.permutation(k_perm, self.population_size)
         pairs = perm[: 2 * self.num_families].reshape(self.num_families, 2).astype(jnp.int32)
-        keys = jax.random.split(k_child, self.num_children).reshape(self.num_families, self.num_offspring)
+        keys = jax.random.split(k_child, self.num_families * self.num_offspring).reshape(
+            self.num_families, self.num_offspring)
 
         def family(pair, fkeys):
             first, second = _take(state.population, pair[0]), _take(state.population, pair[1])
             return jax.vmap(lambda k: self.variation(k, first, second, params.variation))(fkeys)
 
         kids = jax.vmap(family)(pairs, keys)  # leaves [K, C, ...]
-        x = jax.tree.map(lambda a: a.reshape((self.num_children,) + a.shape[2:]), kids)
+        n_kids = self.num_families * self.num_offspring
+        x = jax.tree.map(lambda a: a.reshape((n_kids,) + a.shape[2:]), kids)
+        if self.reevaluate_parents:
+            parents = _take(state.population, pairs.reshape(-1))
+            x = jax.tree.map(lambda a, b: jnp.concatenate([a, b], 0), x, parents)
         return x, dataclasses.replace(state, pairs=pairs)
 
     def roulette_weights(self, fit, rest, params: MGGParams):
@@ -162,14 +177,18 @@ class MGG:
     def tell(self, key, x, fitness, state: MGGState, params: MGGParams):
         """Survivor selection: each family's best plus one roulette draw from the rest replace its parents."""
         fam = self.num_families
-        kids = jax.tree.map(lambda a: a.reshape((fam, self.num_offspring) + a.shape[1:]), x)
-        kid_fit = jnp.asarray(fitness, jnp.float32).reshape(fam, self.num_offspring)
+        n_kids = fam * self.num_offspring
+        fitness = jnp.asarray(fitness, jnp.float32)
+        kids = jax.tree.map(lambda a: a[:n_kids].reshape((fam, self.num_offspring) + a.shape[1:]), x)
+        kid_fit = fitness[:n_kids].reshape(fam, self.num_offspring)
+        parent_fit = (fitness[n_kids:].reshape(fam, 2) if self.reevaluate_parents
+                      else state.fitness[state.pairs])  # [K, 2]
         keys = jax.random.split(key, fam)
 
-        def select(pair, members_kids, fit_kids, k):
+        def select(pair, members_kids, fit_kids, fit_parents, k):
             parents = _take(state.population, pair)
             members = jax.tree.map(lambda a, b: jnp.concatenate([a, b], 0), members_kids, parents)
-            fit = jnp.concatenate([fit_kids, state.fitness[pair]], 0)  # [C + 2]
+            fit = jnp.concatenate([fit_kids, fit_parents], 0)  # [C + 2]
             best = jnp.argmax(fit)
             rest = jnp.arange(fit.shape[0]) != best
             w = self.roulette_weights(fit, rest, params)
@@ -177,7 +196,7 @@ class MGG:
             chosen = jnp.stack([best, roulette])
             return _take(members, chosen), fit[chosen]
 
-        survivors, surv_fit = jax.vmap(select)(state.pairs, kids, kid_fit, keys)
+        survivors, surv_fit = jax.vmap(select)(state.pairs, kids, kid_fit, parent_fit, keys)
         idx = state.pairs.reshape(-1)
         population = jax.tree.map(lambda p, s: p.at[idx].set(s.reshape((-1,) + s.shape[2:])),
                                   state.population, survivors)

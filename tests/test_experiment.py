@@ -262,3 +262,20 @@ def test_no_recompilation_after_the_first_chunk(tmp_path):
     exp._run_task("source", pipeline._Progress(8, False, cfg), 0)
     assert len(exp.chunk_log) == 4 and list(exp._chunks) == [2]
     assert exp._chunks[2]._cache_size() == 1
+
+
+def test_progress_bar_names_each_number_and_the_backend_choice_is_explained():
+    import io
+
+    from mjx_hexapod import cli, pipeline
+    from mjx_hexapod.config import DEFAULT
+
+    bar = pipeline._Progress(200, True, DEFAULT)
+    bar.bar.fp = io.StringIO()
+    bar.update("target", "rough", 120, 3.21, 2.87, 0.125, 540.0)
+    text = str(bar.bar)
+    bar.close()
+    assert "target (rough)" in text and "120/200" in text  # one bar for both tasks
+    assert "best max over runs 3.210" in text and "mean over runs 2.870" in text and "failed 12%" in text
+    assert "no GPU visible" in cli.backend_note("auto", "native")  # the test machines have no GPU
+    assert "slower" in cli.backend_note("mjx", "mjx") and cli.backend_note("native", "native") is None

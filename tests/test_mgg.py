@@ -161,3 +161,22 @@ def test_readme_example_runs_and_solves_the_toy_problem():
     exec(compile(block.replace("print(", "_ = ("), "README.md", "exec"), scope)
     assert float(scope["metrics"].best_fitness) > -0.2  # from about -8 at the start (8 N(0,1) numbers)
     assert int(scope["state"].generation) == 300
+
+
+def test_reevaluated_parents_are_scored_on_the_fresh_values():
+    """reevaluate_parents: x ends with the 2K parents, and tell compares the family on their new fitness."""
+    strategy = MGG(population_size=6, num_offspring=2, num_families=2, variation=gaussian_variation(0.0),
+                   reevaluate_parents=True)
+    assert strategy.num_children == 2 * (2 + 2)
+    pop = jnp.arange(6, dtype=jnp.float32)[:, None] * jnp.ones((6, 3))
+    state = strategy.init(None, pop, jnp.full(6, 100.0), strategy.default_params)  # stale, lucky fitness
+    x, state = strategy.ask(jax.random.key(0), state, strategy.default_params)
+    assert x.shape == (8, 3)
+    np.testing.assert_array_equal(np.asarray(x[4:, 0]), np.asarray(state.pairs.reshape(-1), np.float32))
+    fresh = jnp.concatenate([jnp.full(4, 1.0), jnp.asarray([5.0, 0.5, 0.5, 6.0])])  # parents re-scored
+    new, metrics = strategy.tell(jax.random.key(1), x, fresh, state, strategy.default_params)
+    fit = np.asarray(new.fitness)
+    assert np.all(fit[np.asarray(state.pairs).reshape(-1)] < 100.0)  # no stale value survives in a family
+    for k, best in ((0, 5.0), (1, 6.0)):  # each family's best is the parent whose fresh value is highest
+        assert best in fit[np.asarray(state.pairs[k])]
+    assert int(new.evaluations) == 6 + 8 and float(metrics.best_fitness) == 100.0  # untouched members keep theirs
