@@ -112,3 +112,20 @@ def test_transfer_population_is_pure_jittable_and_vmappable():
     many = jax.vmap(lambda f, k: transfer.initial_population(f, k, CFG))(
         jnp.stack([src, src]), jax.random.split(jax.random.key(1), 2))
     assert many.postures.shape == (2, 20, 6, 18)
+
+
+def test_transferred_gaits_keep_their_flat_ground_fitness(short_config):
+    """Done-when of the fidelity issue: a gait rebuilt from its own knowledge (paths, no noise) keeps at least 90%
+    of its robust flat-ground fitness, for the tripod and the evolved gaits kept as test data; the same starts."""
+    from mjx_hexapod import genome
+    from mjx_hexapod.task import HexapodTask
+    from test_rollout import evolved_gaits
+
+    cfg = override(short_config, {"control.episode_time": 1.5})
+    src = genome.concatenate([genome.stack([mh.tripod_gait(cfg)]), evolved_gaits()])
+    rebuilt = jax.vmap(lambda f: transfer.chromosome_from_features(f, None, cfg)[0])(feat.batch_features(src, cfg))
+    task = HexapodTask("flat", 0, cfg, "native")
+    f_src = np.asarray(task.evaluate(src, jax.random.key(5)).total)
+    f_re = np.asarray(task.evaluate(rebuilt, jax.random.key(5)).total)
+    assert np.all(f_src > 0.5), f_src  # walking gaits, so the ratio means something
+    assert np.all(f_re >= 0.9 * f_src), (f_src, f_re)
