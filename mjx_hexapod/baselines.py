@@ -32,7 +32,7 @@ STRATEGIES = ("CMA_ES", "SimpleGA", "Open_ES")
 def budget(config: Config) -> int:
     """Evaluations of one MGG run: the initial population plus every generation's children."""
     g = config.mgg
-    return g.population + config.experiment.generations * g.families * g.offspring
+    return g.population + config.experiment.generations * g.families * (g.offspring + 2 * g.reevaluate)
 
 
 def _evosax(name: str, population: int, dims: int):
@@ -91,13 +91,15 @@ def run_evosax(name: str, task: HexapodTask, keys, evaluations: int, population:
 
 
 def run_mgg(task: HexapodTask, keys, config: Config):
-    """MGG from scratch on ``task`` (no transfer): ``best[R, G + 1]`` and evaluations ``[G + 1]``."""
+    """MGG from scratch on ``task`` (no transfer): best seen so far ``[R, G + 1]`` and evaluations ``[G + 1]``
+    (re-evaluated parents included)."""
     init = jax.jit(lambda k, t: evolution.init_runs(k, t.evaluate, config))(keys, task)
     params = evolution.make_strategy(config).default_params
     g = config.experiment.generations
     _, st = jax.jit(lambda s, t, p: evolution.run_block(s, t.evaluate, p, g, config))(init, task, params)
     best = np.concatenate([np.asarray(init.fitness).max(-1)[None], np.asarray(st.best)], 0)  # [G + 1, R]
-    evals = config.mgg.population + np.arange(g + 1) * config.mgg.families * config.mgg.offspring
+    best = np.maximum.accumulate(best, 0)  # best seen so far, as for the evosax strategies
+    evals = np.concatenate([[config.mgg.population], np.asarray(st.evaluations)[:, 0]])
     return best.T, evals
 
 
@@ -116,7 +118,7 @@ def compare(config: Config, strategies=STRATEGIES, tasks=("source", "target"), b
         t0 = time.time()
         best, evals = run_mgg(task, keys, config)
         rows["MGG"] = {"best": best.tolist(), "evaluations": evals.tolist(), "seconds": time.time() - t0}
-        lam = config.mgg.families * config.mgg.offspring
+        lam = evolution.make_strategy(config).num_children  # evaluations of one MGG generation
         for s in strategies:
             t0 = time.time()
             b, ev = run_evosax(s, task, keys, budget(config), max(lam, 4), postures)

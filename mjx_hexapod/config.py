@@ -133,8 +133,9 @@ class MGGConfig:
                                       "or 'shifted' (f - min of the family's rest)")
     roulette_floor: float = F(0.0, "roulette 'proportional': weights are max(f - floor, 0) + eps")
     roulette_eps: float = F(1e-3, "added to every roulette weight")
-    reevaluate: bool = F(False, "evaluate both parents again beside their children each generation (noisy "
-                                "fitness; not in the paper; costs 2 evaluations a family)")
+    reevaluate: bool = F(True, "evaluate both parents again beside their children each generation, so no "
+                               "survivor keeps a lucky draw (not in the paper: false; costs 2 evaluations a "
+                               "family; docs/design.md)")
 
 
 @dataclasses.dataclass(frozen=True)

@@ -16,7 +16,9 @@ ROOT = Path(__file__).resolve().parents[1]
 
 def test_budget_is_mggs_evaluations_per_run():
     cfg = override(cli.preset_config("smoke"), {"mgg.families": 3, "experiment.generations": 7})
-    assert baselines.budget(cfg) == 20 + 7 * 3 * 4  # population + generations x families x offspring (smoke: 4)
+    assert baselines.budget(cfg) == 20 + 7 * 3 * (4 + 2)  # population + generations x families x (children + parents)
+    plain = override(cfg, {"mgg.reevaluate": False})
+    assert baselines.budget(plain) == 20 + 7 * 3 * 4
 
 
 def test_script_runs_mgg_and_evosax_at_equal_evaluations(tmp_path):
@@ -30,14 +32,14 @@ def test_script_runs_mgg_and_evosax_at_equal_evaluations(tmp_path):
                         "--out", str(out)], capture_output=True, text=True, timeout=400, env=script_env(), cwd=ROOT)
     assert p.returncode == 0, p.stderr[-3000:]
     res = json.loads((out / "baselines.json").read_text())
-    budget = 20 + 3 * 1 * 4
+    budget = 20 + 3 * 1 * (4 + 2)  # smoke: 4 children and the 2 re-evaluated parents a generation
     assert res["budget"] == budget and res["runs"] == 2
     rows = res["tasks"]["source"]
     assert set(rows) == {"MGG", "CMA_ES", "SimpleGA"}
     assert rows["MGG"]["evaluations"][-1] == budget
     for name in ("CMA_ES", "SimpleGA"):
         used = rows[name]["evaluations"][-1]
-        assert budget - 4 < used <= budget, (name, used)  # whole generations of 4 within MGG's budget
+        assert budget - 6 < used <= budget, (name, used)  # whole generations of 6 within MGG's budget
     for r in rows.values():
         best = np.asarray(r["best"])
         assert best.shape[0] == 2 and np.all(np.diff(best, axis=1) >= 0)  # best so far never decreases

@@ -54,15 +54,16 @@ def test_smoke_run_writes_everything(reference):
     assert np.shape(r["source"]["best"]) == (seeds, gens + 1)
     assert np.shape(r["target"]["transfer"]["best"]) == (seeds, gens + 1)
     assert np.shape(r["target"]["scratch"]["mean"]) == (seeds, gens + 1)
-    assert r["evaluations"][0] == 20 and np.all(np.diff(r["evaluations"]) == 4)  # smoke: 4 offspring
+    assert r["evaluations"][0] == 20 and np.all(np.diff(r["evaluations"]) == 4 + 2)  # smoke: 4 children, 2 parents
     for k in ("jumpstart", "time_to_threshold", "asymptotic", "area_ratio"):
         m = r["metrics"][k]
         assert len(m["per_seed"]) == seeds and len(m["ci95"]) == 2 and m["p_value"] >= m["min_p"] in (0.5, 1.0)
     assert "threshold" in r["metrics"]
     assert np.shape(r["generalisation"]["transfer"]) == (seeds, 1)
-    # best fitness never decreases in any run
+    # parents are re-evaluated (mgg.reevaluate): a best may fall when its lucky draw is not repeated, but the
+    # curves are the populations' best, finite and above the failure value
     for curve in r["target"]["transfer"]["best"] + r["target"]["scratch"]["best"]:
-        assert np.all(np.diff(curve) >= 0)
+        assert np.all(np.isfinite(curve)) and min(curve) > r["config"]["fitness"]["worst"]
     meta = json.loads((out / "config.json").read_text())
     assert meta["backend"] == "native" and meta["versions"]["mujoco"] and "experiment" in meta["config"]
     rows = [json.loads(x) for x in (out / "metrics.jsonl").read_text().splitlines()]
@@ -228,7 +229,7 @@ def test_source_script_writes_per_run_curves(tmp_path):
     assert (out / "fig10_source_fitness.png").exists() and (out / "fig11_posture_counts.png").exists()
 
 
-LEGACY = ["--fitness.samples", "1", "--mgg.roulette", "shifted", "--fitness.launch_margin", "100", "--fitness.launch_speed", "10000",
+LEGACY = ["--fitness.samples", "1", "--mgg.reevaluate", "false", "--mgg.roulette", "shifted", "--fitness.launch_margin", "100", "--fitness.launch_speed", "10000",
           "--fitness.max_speed", "0.35", "--transfer.knowledge", "harmonic", "--control.solver_iterations", "1",
           "--control.ls_iterations", "4", "--robot.contact_solref", "[0.01, 1]", "--terrain.block_height",
           "[0.01, 0.025]", "--experiment.generalisation_terrains", "0"]
