@@ -156,8 +156,8 @@ KILL_POINTS = {
 }
 
 
-@pytest.mark.parametrize("point", [pytest.param(p, marks=[] if p == "during_a_save" else [pytest.mark.slow])
-                                   for p in KILL_POINTS])  # CI: one kill point (SIGINT covers the first block)
+@pytest.mark.slow  # about a minute each on 2 cores; in CI, SIGINT + resume and the corrupt checkpoint stand in
+@pytest.mark.parametrize("point", list(KILL_POINTS))
 def test_sigkill_then_resume_is_bit_identical(reference, tmp_path, point):
     out = tmp_path / "run"
     proc = subprocess.Popen(cmd(*BASE, "--out", str(out)), stdout=subprocess.PIPE, stderr=subprocess.PIPE,
@@ -213,20 +213,6 @@ def test_resume_refuses_other_versions_and_configs(reference, tmp_path):
     (out / "config.json").write_text(json.dumps(meta))
     p = run("--resume", str(out), "--no-progress", timeout=120)
     assert p.returncode == 2 and "mujoco" in p.stderr and "--allow-version-change" in p.stderr
-
-
-def test_source_script_writes_per_run_curves(tmp_path):
-    out = tmp_path / "src"
-    p = subprocess.run([sys.executable, str(ROOT / "experiments" / "source.py"), *BASE, "--out", str(out),
-                        "--source-trials", "1", "--seeds", "3"], capture_output=True, text=True, timeout=300,
-                       env=env(), cwd=ROOT)
-    assert p.returncode == 0, p.stderr[-3000:]
-    r = json.loads((out / "results.json").read_text())
-    assert np.shape(r["source"]["best"]) == (3, 5) and np.shape(r["source"]["mean"]) == (3, 5)
-    counts = np.asarray(r["source"]["posture_counts"])
-    assert counts.shape == (3, 5, 4) and np.all(counts.sum(-1) == 20)
-    assert len(r["evaluations"]) == 5 and r["config"]["mgg"]["population"] == 20
-    assert (out / "fig10_source_fitness.png").exists() and (out / "fig11_posture_counts.png").exists()
 
 
 LEGACY = ["--fitness.samples", "1", "--mgg.reevaluate", "false", "--mgg.roulette", "shifted", "--fitness.launch_margin", "100", "--fitness.launch_speed", "10000",

@@ -26,10 +26,11 @@ def test_ipynb_matches_py(name):
     assert [c.source for c in py.cells] == [c.source for c in ipynb.cells], f"run: jupytext --sync notebooks/{name}.py"
 
 
-@pytest.mark.parametrize("name,own_run", [("fitness_landscape", False), ("transfer_anatomy", True)])
+@pytest.mark.parametrize("name,own_run", [("fitness_landscape", False), ("transfer_anatomy", False),
+                                          pytest.param("transfer_anatomy", True, marks=pytest.mark.slow)])
 def test_notebook_runs(name, own_run, smoke_run, tmp_path):
-    """fitness_landscape on the shared smoke run folder (read-only); transfer_anatomy with no run folder, so it
-    makes its small run itself (each notebook takes either path the same way)."""
+    """On the shared smoke run folder (read-only); with no run folder (slow) a notebook makes its small run
+    itself (explore.small_run, the same pipeline)."""
     nb = jupytext.read(ROOT / "notebooks" / f"{name}.py")
     params = {"save_dir": str(tmp_path)}
     if not own_run:

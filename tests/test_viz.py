@@ -49,6 +49,8 @@ def test_video_shows_the_scored_rollout(tmp_path, short_config):
 
 
 def test_without_egl_the_package_runs_and_says_why_no_video(tmp_path):
+    """experiments/source.py on a machine without libEGL (simulated): it runs, writes its per-run curves and
+    figures, and says why there is no video."""
     site = tmp_path / "site"
     site.mkdir()
     (site / "sitecustomize.py").write_text(NO_GL)
@@ -56,7 +58,7 @@ def test_without_egl_the_package_runs_and_says_why_no_video(tmp_path):
                MUJOCO_GL="egl", PYOPENGL_PLATFORM="egl")
     out = tmp_path / "run"
     p = subprocess.run([sys.executable, str(ROOT / "experiments" / "source.py"), "--preset", "smoke", "--backend",
-                        "native", "--no-progress", "--seeds", "1", "--source-trials", "1", "--generations", "2",
+                        "native", "--no-progress", "--seeds", "3", "--source-trials", "1", "--generations", "2",
                         "--experiment.video", "true", "--out", str(out)],
                        capture_output=True, text=True, timeout=600, env=env, cwd=ROOT)
     assert p.returncode == 0, p.stderr[-3000:]
@@ -66,6 +68,11 @@ def test_without_egl_the_package_runs_and_says_why_no_video(tmp_path):
     assert "egl" in video["reason"] and "osmesa" in video["reason"]
     assert "video skipped" in p.stdout + p.stderr
     assert not list(out.glob("*.mp4"))
+    assert np.shape(r["source"]["best"]) == (3, 3) and np.shape(r["source"]["mean"]) == (3, 3)  # per run
+    counts = np.asarray(r["source"]["posture_counts"])
+    assert counts.shape == (3, 3, 4) and np.all(counts.sum(-1) == 20)
+    assert len(r["evaluations"]) == 3 and r["config"]["mgg"]["population"] == 20
+    assert (out / "fig10_source_fitness.png").exists() and (out / "fig11_posture_counts.png").exists()
 
 
 def test_figures_draw(tmp_path):
