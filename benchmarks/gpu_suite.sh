@@ -29,7 +29,10 @@ bench)
 paper)
   # copy the metrics rows out as they come, so a machine taken back mid-run still returns them
   (while sleep 10; do cp /tmp/paper/metrics.jsonl "$out/paper_metrics.jsonl" 2>/dev/null; done) &
+  copier=$!
+  trap 'kill $copier 2>/dev/null' EXIT  # the copy loop must not keep the command alive after the run
   python benchmarks/protocol.py --out /tmp/paper --json "$out/paper.json" --repeat "${REPEAT:-0}"
+  kill $copier 2>/dev/null
   cp /tmp/paper/results.json "$out/paper_results.json"; cp /tmp/paper/metrics.jsonl "$out/paper_metrics.jsonl"
   ;;
 study)

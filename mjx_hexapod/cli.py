@@ -20,7 +20,8 @@ from mjx_hexapod.store import RunFolderError
 PRESETS = {
     # Table II and the paper's 1000 generations, 10 source trials, 5 seeds.
     "paper": {},
-    # 20 seeds at the paper's evaluation budget (10 families x 100 generations = 10,000 offspring a run).
+    # 20 seeds at the paper's evaluation budget (10 families x 100 generations = 10,000 offspring a run,
+    # and with mgg.reevaluate 2,000 re-evaluations of parents).
     "study": {"experiment.seeds": 20, "mgg.families": 10, "experiment.generations": 100,
               "experiment.target_generations": 100, "experiment.block": 50, "experiment.checkpoint_every": 50},
     # A few minutes on a 2-core CPU (native backend).
@@ -36,7 +37,8 @@ PRESETS = {
               "mgg.offspring": 4},
 }
 PRESET_NOTES = {"paper": "Table II, 1000 + 1000 generations, 5 seeds x 10 source trials",
-                "study": "20 seeds at the paper's evaluation budget (10 families x 100 generations)",
+                "study": "20 seeds at the paper's budget of offspring (10 families x 100 generations; "
+                         "+20% parent re-evaluations with mgg.reevaluate)",
                 "quick": "a few minutes on a 2-core CPU", "smoke": "seconds, for tests"}
 SHORT = {"seeds": "experiment.seeds", "generations": "experiment.generations",
          "target-generations": "experiment.target_generations", "families": "mgg.families",
