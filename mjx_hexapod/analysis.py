@@ -162,6 +162,11 @@ def summary_table(res: dict) -> str:
                 parts.append(f"{c} median {v['median_drop']:+.1%} worst {v['worst_drop']:+.1%}{sim} "
                              f"failed rollouts {v['failed_rollouts']}/{v['rollouts']}")
             lines.append(f"  {name:<16} " + "; ".join(parts))
+    second = second_look_rows(res)
+    if second:
+        lines.append("second look at each seed's final best target gait, transfer - scratch, re-simulated: "
+                     + "; ".join(f"{label} {d['mean']:+.3f} (p = {d['p_value']:.3g})"
+                                                  for label, _, _, d in second))
     for task in ("source", "target"):
         f = (res.get(task) or {}).get("failures")
         if f:
@@ -169,3 +174,26 @@ def summary_table(res: dict) -> str:
             lines.append(f"{task} task: {100 * f['failed_share']:.1f}% of {f['rollouts']} rollouts failed"
                          + (f" ({causes})" if causes else ""))
     return "\n".join(lines)
+
+
+SECOND_LOOK = {"same_starts": "run's physics, new starts", "fresh_starts": "run's physics, more new starts",
+               "other_backend": "other backend", "converged": "converged solver, dt/2",
+               "unseen_terrains": "unseen terrains"}
+
+
+def second_look_rows(res: dict) -> list:
+    """The asymptotic comparison again on re-evaluated fitness: each seed's best target gait with transfer
+    against without, re-simulated by every fidelity check. ``[(check, transfer mean, scratch mean, paired
+    difference stats)]``; empty without a fidelity section."""
+    from mjx_hexapod import metrics
+
+    fid = res.get("fidelity") or {}
+    if "target_transfer" not in fid or "target_scratch" not in fid:
+        return []
+    rows = []
+    for check, label in SECOND_LOOK.items():
+        if check in fid["target_transfer"] and check in fid["target_scratch"]:
+            t = np.asarray(fid["target_transfer"][check]["re"], float)
+            sc = np.asarray(fid["target_scratch"][check]["re"], float)
+            rows.append((label, float(t.mean()), float(sc.mean()), metrics.paired_stats(t, sc)))
+    return rows

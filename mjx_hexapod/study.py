@@ -156,6 +156,9 @@ def fidelity_line(res: dict) -> str:
             f"worst {100 * o['worst_drop']:+.1f}%, {o['failed_gaits']} gaits with a failed rollout")
 
 
+from mjx_hexapod.analysis import SECOND_LOOK, second_look_rows  # noqa: E402  (re-exported for the report)
+
+
 def results_markdown(results: dict, figures_dir: Path | None = None, title: str = "Results") -> str:
     """``docs/results.md`` from ``{label: results dict}`` (see :func:`load_results`)."""
     lines = [f"# {title}", "",
@@ -168,7 +171,7 @@ def results_markdown(results: dict, figures_dir: Path | None = None, title: str 
         e = cfg.get("experiment", {})
         seeds = len(res["source"]["best"])
         lines += [f"## {label}", "",
-                  f"{seeds} seeds x {e.get('source_trials', '?')} source trials, {cfg.get('mgg', {}).get('families', '?')} "
+                  f"{seeds} seeds x {e.get('source_trials', '?')} source trials, K = {cfg.get('mgg', {}).get('families', '?')} "
                   f"families, {len(res['evaluations']) - 1} + {len(res['target']['evaluations']) - 1} generations, "
                   f"{res['evaluations'][-1]} evaluations per source run, backend {res['backend']}; "
                   f"{fidelity_line(res)}.", "",
@@ -176,6 +179,23 @@ def results_markdown(results: dict, figures_dir: Path | None = None, title: str 
         for claim, ours, holds in claim_rows(res):
             lines.append(f"| {claim} | {ours} | {holds} |")
         lines.append("")
+        second = second_look_rows(res)
+        if second:
+            ga = res["fidelity"]
+            gt = np.asarray(ga["target_transfer"]["same_starts" if "same_starts" in ga["target_transfer"]
+                                                  else "fresh_starts"]["ga"], float)
+            gs = np.asarray(ga["target_scratch"]["same_starts" if "same_starts" in ga["target_scratch"]
+                                                 else "fresh_starts"]["ga"], float)
+            lines += ["Second look at the final best target gaits (each seed's best with transfer against its "
+                      f"best without; GA fitness {gt.mean():.3f} against {gs.mean():.3f}, difference "
+                      f"{(gt - gs).mean():+.3f}), re-simulated:", "",
+                      "| re-simulated with | transfer | scratch | difference [95% CI], r, p (floor) |",
+                      "|---|---:|---:|---|"]
+            for label, t, sc, d in second:
+                lines.append(f"| {label} | {t:.3f} | {sc:.3f} | {d['mean']:+.3f} [{d['ci95'][0]:+.3f}, "
+                             f"{d['ci95'][1]:+.3f}], r = {d['effect_size']:+.2f}, p = {d['p_value']:.3g} "
+                             f"({d['min_p']:.3g}) |")
+            lines.append("")
     conds = {k.split("/", 1)[1]: v for k, v in results.items() if "/" in k}
     if len(conds) > 1:
         lines += ["## Ablations", "",

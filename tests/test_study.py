@@ -52,3 +52,21 @@ def test_study_runs_conditions_resumes_and_reports(tmp_path):
 def test_unknown_condition_is_refused():
     with pytest.raises(ValueError, match="condition"):
         study.condition_config(cli.preset_config("smoke"), "magic")
+
+
+def test_second_look_compares_the_re_simulated_best_gaits_pairwise():
+    """Hand-made fidelity records: transfer better by GA fitness, equal once re-simulated."""
+    from scipy.stats import wilcoxon
+
+    t_re = [2.0, 2.5, 3.0, 2.2, 2.9, 2.4]
+    s_re = [a - d for a, d in zip(t_re, [-0.1, 0.12, -0.13, 0.21, -0.05, -0.07])]  # no ties: scipy's exact p
+    rec = lambda ga, re: {"ga": ga, "re": re}
+    res = {"fidelity": {"target_transfer": {"fresh_starts": rec([3.0] * 6, t_re)},
+                        "target_scratch": {"fresh_starts": rec([2.5] * 6, s_re)}}}
+    rows = study.second_look_rows(res)
+    assert [r[0] for r in rows] == [study.SECOND_LOOK["fresh_starts"]]
+    _, t, s, d = rows[0]
+    assert t == pytest.approx(sum(t_re) / 6) and s == pytest.approx(sum(s_re) / 6)
+    assert d["mean"] == pytest.approx((sum(t_re) - sum(s_re)) / 6)
+    assert d["p_value"] == pytest.approx(wilcoxon(t_re, s_re, method="exact").pvalue)
+    assert study.second_look_rows({"fidelity": None}) == []
