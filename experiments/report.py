@@ -20,12 +20,16 @@ def main(argv=None) -> int:
     p.add_argument("--out", type=Path, default=Path("docs/results.md"))
     p.add_argument("--title", default="Results: does knowledge transfer cut the cost of learning to walk on rough ground?")
     p.add_argument("--preamble", type=Path, default=None, help="a markdown file put under the title")
+    p.add_argument("--baselines", type=Path, nargs="*", default=[],
+                   help="folders of experiments/baselines.py whose table and figure the report includes")
     a = p.parse_args(argv)
     results = study.load_results(a.folders)
     text = study.results_markdown(results, a.out.parent / "img", a.title)
     if a.preamble:
         head, _, rest = text.partition("\n\n")
         text = head + "\n\n" + a.preamble.read_text().strip() + "\n\n" + rest
+    for folder in a.baselines:
+        text = text.rstrip("\n") + "\n\n" + study.baselines_section(folder, a.out.parent / "img") + "\n"
     a.out.write_text(text)
     print(f"wrote {a.out} ({len(results)} result sets)")
     return 0

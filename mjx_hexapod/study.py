@@ -231,3 +231,27 @@ def figures(results: dict, folder: Path) -> list:
         save_figures(figs, folder)
         lines += [f"![{name}](img/{name})" for name in figs] + [""]
     return lines
+
+
+def baselines_section(folder, figures_dir: Path | None = None) -> str:
+    """The baselines' table and figure (a folder of ``experiments/baselines.py``) as a report section."""
+    import shutil
+
+    from mjx_hexapod import baselines
+
+    folder = Path(folder)
+    res = json.loads((folder / "baselines.json").read_text())
+    cfg = res.get("config", {})
+    e = cfg.get("experiment", {})
+    lines = ["## Baselines at equal evaluations", "",
+             f"`{folder.name}`: MGG (variable-length chromosomes, no transfer) against evosax strategies over a "
+             f"fixed {res['postures']}-posture genome, {res['runs']} runs ({e.get('seeds', '?')} seeds x "
+             f"{e.get('source_trials', '?')} trials), {res['budget']} evaluations a run, the same task, fitness "
+             "and starts for every method; best fitness seen so far.", "", baselines.table(res), ""]
+    if figures_dir is not None and (folder / "baselines.png").exists():
+        Path(figures_dir).mkdir(parents=True, exist_ok=True)
+        name = f"baselines_{folder.name}.png"
+        shutil.copy(folder / "baselines.png", Path(figures_dir) / name)
+        lines += [f"![{name}](img/{name})", ""]
+    return "\n".join(lines)
+

@@ -46,3 +46,7 @@ def test_script_runs_mgg_and_evosax_at_equal_evaluations(tmp_path):
         assert np.all(np.isfinite(best))
     assert "| source | CMA_ES |" in (out / "baselines.md").read_text()
     assert (out / "baselines.png").stat().st_size > 10_000
+    from mjx_hexapod import study
+    section = study.baselines_section(out, tmp_path / "img")
+    assert "## Baselines at equal evaluations" in section and f"{budget} evaluations a run" in section
+    assert "| source | MGG |" in section and (tmp_path / "img" / "baselines_baselines.png").exists()
