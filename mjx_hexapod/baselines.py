@@ -24,6 +24,7 @@ import numpy as np
 
 from mjx_hexapod import evolution, pipeline
 from mjx_hexapod.config import Config
+from mjx_hexapod.genome import Chromosome
 from mjx_hexapod.task import HexapodTask
 
 STRATEGIES = ("CMA_ES", "SimpleGA", "Open_ES")
@@ -72,22 +73,34 @@ def run_evosax(name: str, task: HexapodTask, keys, evaluations: int, population:
             fit0 = fitness(jnp.full((1, dims), 0.5), jax.random.fold_in(k_pop, 1))
             state = strategy.init(k_init, jnp.full((dims,), 0.5), params)
         best0 = jnp.max(fit0)
+        x0 = pop[jnp.argmax(fit0)] if name == "SimpleGA" else jnp.full((dims,), 0.5)
 
         def step(carry, k):
-            state, best = carry
+            state, best, best_x = carry
             k_ask, k_eval, k_tell = jax.random.split(k, 3)
             x, state = strategy.ask(k_ask, state, params)
-            f = fitness(jnp.clip(x, 0.0, 1.0), k_eval)
+            clipped = jnp.clip(x, 0.0, 1.0)  # what is simulated; the strategy is told about its own x
+            f = fitness(clipped, k_eval)
             state, _ = strategy.tell(k_tell, x, -f, state, params)
+            better = jnp.max(f) > best
+            best_x = jnp.where(better, clipped[jnp.argmax(f)], best_x)
             best = jnp.maximum(best, jnp.max(f))
-            return (state, best), best
+            return (state, best, best_x), best
 
-        _, curve = jax.lax.scan(step, (state, best0), jax.random.split(k_loop, gens))
-        return jnp.concatenate([best0[None], curve])
+        (_, _, best_x), curve = jax.lax.scan(step, (state, best0, x0), jax.random.split(k_loop, gens))
+        return jnp.concatenate([best0[None], curve]), best_x
 
-    curves = jax.jit(jax.vmap(one_run))(keys)
+    curves, best_x = jax.jit(jax.vmap(one_run))(keys)
     evals = np.concatenate([[first], first + population * np.arange(1, gens + 1)])
-    return np.asarray(curves), evals
+    return np.asarray(curves), evals, task.from_vector(best_x, postures)
+
+
+def second_look(task: HexapodTask, best: Chromosome, starts: int = 8, seed: int = 99) -> np.ndarray:
+    """Fitness ``[R]`` of each run's best solution re-evaluated from ``starts`` x ``fitness.samples`` new starts
+    (mean): the best seen so far is a maximum over noisy evaluations, this is what the gait is worth."""
+    keys = jax.random.split(jax.random.key(seed), starts)
+    f = jax.jit(lambda t, c, k: t.evaluate(c, k).total)
+    return np.mean([np.asarray(f(task, best, k)) for k in keys], 0)
 
 
 def run_mgg(task: HexapodTask, keys, config: Config):
@@ -96,11 +109,11 @@ def run_mgg(task: HexapodTask, keys, config: Config):
     init = jax.jit(lambda k, t: evolution.init_runs(k, t.evaluate, config))(keys, task)
     params = evolution.make_strategy(config).default_params
     g = config.experiment.generations
-    _, st = jax.jit(lambda s, t, p: evolution.run_block(s, t.evaluate, p, g, config))(init, task, params)
+    final, st = jax.jit(lambda s, t, p: evolution.run_block(s, t.evaluate, p, g, config))(init, task, params)
     best = np.concatenate([np.asarray(init.fitness).max(-1)[None], np.asarray(st.best)], 0)  # [G + 1, R]
     best = np.maximum.accumulate(best, 0)  # best seen so far, as for the evosax strategies
     evals = np.concatenate([[config.mgg.population], np.asarray(st.evaluations)[:, 0]])
-    return best.T, evals
+    return best.T, evals, evolution.best_individuals(final)
 
 
 def compare(config: Config, strategies=STRATEGIES, tasks=("source", "target"), backend: str = "auto",
@@ -116,29 +129,34 @@ def compare(config: Config, strategies=STRATEGIES, tasks=("source", "target"), b
         keys = pipeline.source_keys(config) if name == "source" else jax.random.split(jax.random.key(7), n)
         rows = {}
         t0 = time.time()
-        best, evals = run_mgg(task, keys, config)
-        rows["MGG"] = {"best": best.tolist(), "evaluations": evals.tolist(), "seconds": time.time() - t0}
+        best, evals, sol = run_mgg(task, keys, config)
+        rows["MGG"] = {"best": best.tolist(), "evaluations": evals.tolist(), "seconds": time.time() - t0,
+                       "second_look": second_look(task, sol).tolist()}
         lam = evolution.make_strategy(config).num_children  # evaluations of one MGG generation
         for s in strategies:
             t0 = time.time()
-            b, ev = run_evosax(s, task, keys, budget(config), max(lam, 4), postures)
-            rows[s] = {"best": b.tolist(), "evaluations": ev.tolist(), "seconds": time.time() - t0}
+            b, ev, sol = run_evosax(s, task, keys, budget(config), max(lam, 4), postures)
+            rows[s] = {"best": b.tolist(), "evaluations": ev.tolist(), "seconds": time.time() - t0,
+                       "second_look": second_look(task, sol).tolist()}
         for s, r in rows.items():
             final = np.asarray(r["best"])[:, -1]
             r["final"] = metrics.summary(final)
+            r["final_second_look"] = metrics.summary(r["second_look"])
             log(f"{name}: {s:<9} final best {final.mean():.3f} [{r['final']['ci95'][0]:.3f}, "
-                f"{r['final']['ci95'][1]:.3f}] at {r['evaluations'][-1]} evaluations ({r['seconds']:.0f} s)")
+                f"{r['final']['ci95'][1]:.3f}], re-evaluated {r['final_second_look']['mean']:.3f} "
+                f"at {r['evaluations'][-1]} evaluations ({r['seconds']:.0f} s)")
         out["tasks"][name] = rows
     return out
 
 
 def table(res: dict) -> str:
-    lines = [f"| task | method | final best f (mean, 95% CI over {res['runs']} runs) | evaluations |",
-             "|---|---|---|---:|"]
+    lines = [f"| task | method | best seen f (mean, 95% CI over {res['runs']} runs) | that solution re-evaluated "
+             "from 8 x E new starts | evaluations |", "|---|---|---|---|---:|"]
     for task, rows in res["tasks"].items():
         for s, r in rows.items():
-            f = r["final"]
-            lines.append(f"| {task} | {s} | {f['mean']:.3f} [{f['ci95'][0]:.3f}, {f['ci95'][1]:.3f}] | "
+            f, g = r["final"], r.get("final_second_look")
+            again = f"{g['mean']:.3f} [{g['ci95'][0]:.3f}, {g['ci95'][1]:.3f}]" if g else "-"
+            lines.append(f"| {task} | {s} | {f['mean']:.3f} [{f['ci95'][0]:.3f}, {f['ci95'][1]:.3f}] | {again} | "
                          f"{r['evaluations'][-1]} |")
     return "\n".join(lines)
 

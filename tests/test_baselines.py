@@ -44,6 +44,8 @@ def test_script_runs_mgg_and_evosax_at_equal_evaluations(tmp_path):
         best = np.asarray(r["best"])
         assert best.shape[0] == 2 and np.all(np.diff(best, axis=1) >= 0)  # best so far never decreases
         assert np.all(np.isfinite(best))
+        again = np.asarray(r["second_look"])  # the best solution re-evaluated from new starts
+        assert again.shape == (2,) and np.all(np.isfinite(again))
     assert "| source | CMA_ES |" in (out / "baselines.md").read_text()
     assert (out / "baselines.png").stat().st_size > 10_000
     from mjx_hexapod import study
