@@ -247,7 +247,7 @@ def baselines_section(folder, figures_dir: Path | None = None) -> str:
              f"`{folder.name}`: MGG (variable-length chromosomes, no transfer) against evosax strategies over a "
              f"fixed {res['postures']}-posture genome, {res['runs']} runs ({e.get('seeds', '?')} seeds x "
              f"{e.get('source_trials', '?')} trials), {res['budget']} evaluations a run, the same task, fitness "
-             "and starts for every method; best fitness seen so far.", "", baselines.table(res), ""]
+             "and run seeds for every method; best fitness seen so far, and the solution behind it re-evaluated.", "", baselines.table(res), ""]
     if figures_dir is not None and (folder / "baselines.png").exists():
         Path(figures_dir).mkdir(parents=True, exist_ok=True)
         name = f"baselines_{folder.name}.png"
