@@ -184,9 +184,8 @@ def test_sigint_saves_and_says_how_to_resume(reference, tmp_path):
     assert "SIGINT: finishing the current chunk" in err  # said at once, before the chunk ends
     assert f"--resume {out}" in err
     assert any(p.name.isdigit() for p in (out / "checkpoints").iterdir())
-    p = run("--resume", str(out), "--no-progress")
-    assert p.returncode == 0, p.stderr[-3000:]
-    assert comparable(out) == comparable(reference[0])
+    # resuming from a mid-run checkpoint and getting the same numbers: test_corrupt_latest_checkpoint_falls_back
+    # (and, slow, the SIGKILL points)
 
 
 def test_corrupt_latest_checkpoint_falls_back(reference, tmp_path):

@@ -10,8 +10,9 @@ from mjx_hexapod.config import override
 
 
 def test_study_continues_runs_one_condition_and_reports(smoke_run, tmp_path):
-    """CI size: the shared smoke run stands in for a finished ``default`` condition; ``share0`` runs."""
-    base = cli.preset_config("smoke")
+    """CI size: the shared smoke run stands in for a finished ``default`` condition; ``share0`` runs (smaller)."""
+    base = override(cli.preset_config("smoke"), {"experiment.generations": 2, "experiment.target_generations": 2,
+                                                  "experiment.generalisation_terrains": 0})
     out = tmp_path / "study"
     shutil.copytree(smoke_run[0], out / "default")
     logs = []
