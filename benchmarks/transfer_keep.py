@@ -19,11 +19,10 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from mjx_hexapod import genome
 from mjx_hexapod.config import from_dict, override
 from mjx_hexapod.features import batch_features
 from mjx_hexapod.genome import Chromosome
-from mjx_hexapod.task import HexapodTask
+from mjx_hexapod.task import HexapodTask, mean_over_keys
 from mjx_hexapod.transfer import chromosome_from_features
 
 
@@ -38,10 +37,10 @@ def main():
     rec = res["best_gaits"]["source"]
     src = Chromosome(jnp.asarray(rec["postures"], jnp.float32), jnp.asarray(rec["length"], jnp.int32))
     task = HexapodTask("flat", 0, cfg, "native")
-    keys = [jax.random.key(500 + i) for i in range(a.starts)]
+    keys = jax.vmap(lambda i: jax.random.key(500 + i))(jnp.arange(a.starts))
 
     def robust(c):
-        return np.mean([np.asarray(task.evaluate(c, k).total) for k in keys], 0)
+        return np.asarray(mean_over_keys(task, c, keys))
 
     f_src = robust(src)
     print(f"run {a.run_dir}: {len(rec['length'])} best source gaits, lengths {rec['length']}, "

@@ -185,8 +185,6 @@ def second_look_rows(res: dict) -> list:
     """The asymptotic comparison again on re-evaluated fitness: each seed's best target gait with transfer
     against without, re-simulated by every fidelity check. ``[(check, transfer mean, scratch mean, paired
     difference stats)]``; empty without a fidelity section."""
-    from mjx_hexapod import metrics
-
     fid = res.get("fidelity") or {}
     if "target_transfer" not in fid or "target_scratch" not in fid:
         return []

@@ -25,7 +25,7 @@ import numpy as np
 from mjx_hexapod import evolution, pipeline
 from mjx_hexapod.config import Config
 from mjx_hexapod.genome import Chromosome
-from mjx_hexapod.task import HexapodTask
+from mjx_hexapod.task import HexapodTask, mean_over_keys
 
 STRATEGIES = ("CMA_ES", "SimpleGA", "Open_ES")
 
@@ -98,9 +98,7 @@ def run_evosax(name: str, task: HexapodTask, keys, evaluations: int, population:
 def second_look(task: HexapodTask, best: Chromosome, starts: int = 8, seed: int = 99) -> np.ndarray:
     """Fitness ``[R]`` of each run's best solution re-evaluated from ``starts`` x ``fitness.samples`` new starts
     (mean): the best seen so far is a maximum over noisy evaluations, this is what the gait is worth."""
-    keys = jax.random.split(jax.random.key(seed), starts)
-    f = jax.jit(lambda t, c, k: t.evaluate(c, k).total)
-    return np.mean([np.asarray(f(task, best, k)) for k in keys], 0)
+    return np.asarray(mean_over_keys(task, best, jax.random.split(jax.random.key(seed), starts)))
 
 
 def run_mgg(task: HexapodTask, keys, config: Config):

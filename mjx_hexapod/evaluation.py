@@ -88,26 +88,29 @@ class PackedEvaluator:
     def __call__(self, task: HexapodTask, gaits: Chromosome, copies: int, key, perturb: bool = True) -> Fitness:
         """Fitness ``[G, copies]`` of every gait from ``copies`` starts (each of ``fitness.samples`` rollouts).
 
-        Copy ``c`` of every gait runs in row ``c`` of the program with key ``fold_in(key, c)``: one call's
-        chromosomes share their starts (common random numbers), so copies must sit in different rows to see
-        different starts, and gaits compared copy by copy see the same ones.
+        Each program row holds one copy ``c`` of a block of up to ``population`` gaits, with key
+        ``fold_in(key, c)``: one call's chromosomes share their starts (common random numbers), so copies
+        must sit in different rows to see different starts, and gaits compared copy by copy see the same
+        ones. Rows are filled with (copy, block) jobs, so no row simulates a copy twice.
         """
         g = gaits.length.shape[0]
         host = jax.tree.map(np.asarray, gaits)
-        rows = []
-        for c0 in range(0, copies, self.runs):
-            cols = []
-            for g0 in range(0, g, self.population):
-                idx = np.arange(g0, min(g0 + self.population, g))
-                pad = np.concatenate([idx, np.zeros(self.population - len(idx), int)])
-                pop = jax.tree.map(lambda x: jnp.asarray(np.broadcast_to(x[pad], (self.runs,) + x[pad].shape)), host)
-                keys = jnp.stack([jax.random.fold_in(key, min(c0 + r, copies - 1)) for r in range(self.runs)])
-                fit = self.evaluate_runs(task, pop, keys, jnp.float32(perturb))
-                cols.append(jax.tree.map(lambda x: np.asarray(x)[:, :len(idx)], fit))  # [runs, gaits of block]
-            block = jax.tree.map(lambda *xs: np.concatenate(xs, 1), *cols)  # [runs, G]
-            rows.append(jax.tree.map(lambda x: x[:min(self.runs, copies - c0)], block))
-        fit = jax.tree.map(lambda *xs: np.concatenate(xs, 0), *rows)  # [copies, G]
-        return jax.tree.map(lambda x: np.ascontiguousarray(x.T), fit)
+        blocks = [np.arange(g0, min(g0 + self.population, g)) for g0 in range(0, g, self.population)]
+        jobs = [(c, b) for c in range(copies) for b in range(len(blocks))]  # one program row each
+        parts = []
+        for j0 in range(0, len(jobs), self.runs):
+            chunk = jobs[j0:j0 + self.runs]
+            rows = chunk + [chunk[-1]] * (self.runs - len(chunk))  # spare rows repeat the last job
+            pad = np.stack([np.resize(blocks[b], self.population) for _, b in rows])  # [runs, population]
+            pop = jax.tree.map(lambda x: jnp.asarray(x[pad]), host)
+            keys = jax.vmap(lambda c: jax.random.fold_in(key, c))(jnp.asarray([c for c, _ in rows]))
+            fit = jax.tree.map(np.asarray, self.evaluate_runs(task, pop, keys, jnp.float32(perturb)))
+            parts += [(c, blocks[b], r, fit) for r, (c, b) in enumerate(chunk)]
+        result = jax.tree.map(lambda x: np.zeros((g, copies), x.dtype), parts[0][3])
+        for c, idx, r, fit in parts:
+            for acc, x in zip(jax.tree.leaves(result), jax.tree.leaves(fit)):
+                acc[idx, c] = x[r, :len(idx)]
+        return result
 
 
 def fidelity_checks(groups: dict, experiment, key, other_backend: str | None = None) -> dict:
@@ -131,22 +134,22 @@ def fidelity_checks(groups: dict, experiment, key, other_backend: str | None = N
         # backend and of the converged solver against ``same_starts`` is what the simulator changes; the drop
         # of ``same_starts`` against the GA fitness is what the starts change (the GA kept lucky draws)
         k_same = jax.random.fold_in(k, 0)
-        own = experiment.task(task_name)
-        base = own.evaluate(gaits, k_same)
-        base_total = np.asarray(base.total)
-        res["same_starts"] = {**_summary(ga, base_total, np.asarray(base.failures), len(ga) * cfg.fitness.samples),
-                              "causes": _causes(base), "backend": own.backend}
-        for check, task in (("other_backend", experiment.task(task_name, backend=other)),
+        base = None
+        for check, task in (("same_starts", experiment.task(task_name)),
+                            ("other_backend", experiment.task(task_name, backend=other)),
                             ("converged", experiment.task(task_name, backend="native", config=conv_cfg))):
             fit = task.evaluate(gaits, k_same)
             total = np.asarray(fit.total)
-            vs = relative_drop(base_total, total)
             res[check] = {**_summary(ga, total, np.asarray(fit.failures), len(ga) * cfg.fitness.samples),
-                          "vs_same_starts": {"drop": [float(x) for x in vs], "median_drop": float(np.median(vs)),
-                                             "worst_drop": float(np.max(vs))},
-                          "causes": _causes(fit), "backend": task.backend,
-                          "timestep": task.config.control.timestep,
-                          "solver_iterations": task.config.control.solver_iterations}
+                          "causes": _causes(fit), "backend": task.backend}
+            if base is None:
+                base = total
+                continue
+            vs = relative_drop(base, total)
+            res[check].update(vs_same_starts={"drop": [float(x) for x in vs], "median_drop": float(np.median(vs)),
+                                              "worst_drop": float(np.max(vs))},
+                              timestep=task.config.control.timestep,
+                              solver_iterations=task.config.control.solver_iterations)
         packed = experiment.packed(task_name)
         fresh = packed(experiment.task(task_name), gaits, e.fidelity_starts, jax.random.fold_in(k, 2))
         res["fresh_starts"] = {**_summary(ga, fresh.total.mean(1), fresh.failures.sum(1),

@@ -124,6 +124,11 @@ class MGG:
         self.reevaluate_parents = bool(reevaluate_parents)
 
     @property
+    def num_kids(self) -> int:
+        """Children per generation, ``K * num_offspring``."""
+        return self.num_families * self.num_offspring
+
+    @property
     def num_children(self) -> int:
         """Individuals in ``x`` (evaluations per generation): children, plus the parents if re-evaluated."""
         return self.num_families * (self.num_offspring + 2 * self.reevaluate_parents)
@@ -150,16 +155,14 @@ class MGG:
         k_perm, k_child = jax.random.split(key)
         perm = jax.random.permutation(k_perm, self.population_size)
         pairs = perm[: 2 * self.num_families].reshape(self.num_families, 2).astype(jnp.int32)
-        keys = jax.random.split(k_child, self.num_families * self.num_offspring).reshape(
-            self.num_families, self.num_offspring)
+        keys = jax.random.split(k_child, self.num_kids).reshape(self.num_families, self.num_offspring)
 
         def family(pair, fkeys):
             first, second = _take(state.population, pair[0]), _take(state.population, pair[1])
             return jax.vmap(lambda k: self.variation(k, first, second, params.variation))(fkeys)
 
         kids = jax.vmap(family)(pairs, keys)  # leaves [K, C, ...]
-        n_kids = self.num_families * self.num_offspring
-        x = jax.tree.map(lambda a: a.reshape((n_kids,) + a.shape[2:]), kids)
+        x = jax.tree.map(lambda a: a.reshape((self.num_kids,) + a.shape[2:]), kids)
         if self.reevaluate_parents:
             parents = _take(state.population, pairs.reshape(-1))
             x = jax.tree.map(lambda a, b: jnp.concatenate([a, b], 0), x, parents)
@@ -177,7 +180,7 @@ class MGG:
     def tell(self, key, x, fitness, state: MGGState, params: MGGParams):
         """Survivor selection: each family's best plus one roulette draw from the rest replace its parents."""
         fam = self.num_families
-        n_kids = fam * self.num_offspring
+        n_kids = self.num_kids
         fitness = jnp.asarray(fitness, jnp.float32)
         kids = jax.tree.map(lambda a: a[:n_kids].reshape((fam, self.num_offspring) + a.shape[1:]), x)
         kid_fit = fitness[:n_kids].reshape(fam, self.num_offspring)

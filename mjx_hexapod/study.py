@@ -29,6 +29,7 @@ from pathlib import Path
 
 import numpy as np
 
+from mjx_hexapod.analysis import SECOND_LOOK, second_look_rows  # noqa: F401  (SECOND_LOOK: for readers)
 from mjx_hexapod.config import Config, override
 
 CONDITIONS = {
@@ -156,9 +157,6 @@ def fidelity_line(res: dict) -> str:
             f"worst {100 * o['worst_drop']:+.1f}%, {o['failed_gaits']} gaits with a failed rollout")
 
 
-from mjx_hexapod.analysis import SECOND_LOOK, second_look_rows  # noqa: E402  (re-exported for the report)
-
-
 def results_markdown(results: dict, figures_dir: Path | None = None, title: str = "Results") -> str:
     """``docs/results.md`` from ``{label: results dict}`` (see :func:`load_results`)."""
     lines = [f"# {title}", "",
@@ -181,11 +179,9 @@ def results_markdown(results: dict, figures_dir: Path | None = None, title: str 
         lines.append("")
         second = second_look_rows(res)
         if second:
-            ga = res["fidelity"]
-            gt = np.asarray(ga["target_transfer"]["same_starts" if "same_starts" in ga["target_transfer"]
-                                                  else "fresh_starts"]["ga"], float)
-            gs = np.asarray(ga["target_scratch"]["same_starts" if "same_starts" in ga["target_scratch"]
-                                                 else "fresh_starts"]["ga"], float)
+            # every check of a group records the same GA fitness
+            gt, gs = (np.asarray(next(iter(res["fidelity"][g].values()))["ga"], float)
+                      for g in ("target_transfer", "target_scratch"))
             lines += ["Second look at the final best target gaits (each seed's best with transfer against its "
                       f"best without; GA fitness {gt.mean():.3f} against {gs.mean():.3f}, difference "
                       f"{(gt - gs).mean():+.3f}), re-simulated:", "",
@@ -247,11 +243,11 @@ def baselines_section(folder, figures_dir: Path | None = None) -> str:
              f"`{folder.name}`: MGG (variable-length chromosomes, no transfer) against evosax strategies over a "
              f"fixed {res['postures']}-posture genome, {res['runs']} runs ({e.get('seeds', '?')} seeds x "
              f"{e.get('source_trials', '?')} trials), {res['budget']} evaluations a run, the same task, fitness "
-             "and run seeds for every method; best fitness seen so far, and the solution behind it re-evaluated.", "", baselines.table(res), ""]
+             "and run seeds for every method; best fitness seen so far, and the solution behind it re-evaluated.",
+             "", baselines.table(res), ""]
     if figures_dir is not None and (folder / "baselines.png").exists():
         Path(figures_dir).mkdir(parents=True, exist_ok=True)
         name = f"baselines_{folder.name}.png"
         shutil.copy(folder / "baselines.png", Path(figures_dir) / name)
         lines += [f"![{name}](img/{name})", ""]
     return "\n".join(lines)
-

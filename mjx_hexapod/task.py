@@ -232,6 +232,13 @@ def _evaluate_impl(task: HexapodTask, chromosomes: Chromosome, key, samples: int
 _evaluate = jax.jit(_evaluate_impl, static_argnames=("samples",))
 
 
+@jax.jit
+def mean_over_keys(task: HexapodTask, chromosomes: Chromosome, keys) -> jax.Array:
+    """Total fitness of every chromosome averaged over ``keys [S]`` robust evaluations (``S x fitness.samples``
+    starts, the same starts for every chromosome): a second look at gaits a search kept. One compiled call."""
+    return jnp.mean(jax.vmap(lambda k: task.evaluate(chromosomes, k).total)(keys), 0)
+
+
 def evaluate(chromosomes: Chromosome, terrain: str = "flat", seed: int = 0, backend: str = "mjx",
              config: Config | None = None, key=None, samples: int | None = None) -> Fitness:
     """Fitness (Eq. 2) of every chromosome: the one-line convenience around :class:`HexapodTask`.

@@ -38,13 +38,14 @@ def parity_config():
     return short(solver_iterations=10, ls_iterations=10)
 
 
+ROOT = os.path.abspath(os.path.join(os.path.dirname(__file__), ".."))
 SMOKE = ["--preset", "smoke", "--backend", "native", "--no-progress"]
 
 
 def script_env():
+    """The environment of a script run by a test: this checkout first on the path, unbuffered output."""
     e = dict(os.environ)
-    root = os.path.join(os.path.dirname(__file__), "..")
-    e["PYTHONPATH"] = os.path.abspath(root) + os.pathsep + e.get("PYTHONPATH", "")
+    e["PYTHONPATH"] = ROOT + os.pathsep + e.get("PYTHONPATH", "")
     e["PYTHONUNBUFFERED"] = "1"
     return e
 
@@ -55,9 +56,8 @@ def smoke_run(tmp_path_factory):
     ``(run folder, CompletedProcess)``."""
     import subprocess
     import sys
-    root = os.path.abspath(os.path.join(os.path.dirname(__file__), ".."))
     out = tmp_path_factory.mktemp("ref") / "run"
-    p = subprocess.run([sys.executable, os.path.join(root, "experiments", "transfer.py"), *SMOKE, "--out", str(out)],
-                       capture_output=True, text=True, timeout=300, env=script_env(), cwd=root)
+    p = subprocess.run([sys.executable, os.path.join(ROOT, "experiments", "transfer.py"), *SMOKE, "--out", str(out)],
+                       capture_output=True, text=True, timeout=300, env=script_env(), cwd=ROOT)
     assert p.returncode == 0, p.stderr[-3000:]
     return out, p

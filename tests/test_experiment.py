@@ -1,7 +1,6 @@
 """The experiment script end to end at the smoke preset: outputs, bad input, kill / resume."""
 
 import json
-import os
 import shutil
 import signal
 import subprocess
@@ -11,21 +10,16 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from conftest import SMOKE
+from conftest import script_env as env
 
 ROOT = Path(__file__).resolve().parents[1]
 SCRIPT = ROOT / "experiments" / "transfer.py"
-BASE = ["--preset", "smoke", "--backend", "native", "--no-progress"]
+BASE = SMOKE
 
 
 def cmd(*args):
     return [sys.executable, str(SCRIPT), *args]
-
-
-def env():
-    e = dict(os.environ)
-    e["PYTHONPATH"] = str(ROOT) + os.pathsep + e.get("PYTHONPATH", "")
-    e["PYTHONUNBUFFERED"] = "1"
-    return e
 
 
 def run(*args, timeout=300):
