@@ -3,7 +3,12 @@
 #
 #   bash benchmarks/gpu_suite.sh bench  OUT    # rollout throughput: this version, version 0.1 (.baseline/), window vs all
 #   bash benchmarks/gpu_suite.sh paper  OUT    # the paper-sized run (K = 10, 5 seeds, 100 + 100 generations), timed
-#   bash benchmarks/gpu_suite.sh study  OUT    # the 20-seed study (--preset study), resumable: RUN folder under OUT
+#   bash benchmarks/gpu_suite.sh study  OUT [RUN [ARGS...]]  # the 20-seed study (experiments/study.py
+#                                                  --preset study ARGS), resumable: an existing RUN is continued
+#   bash benchmarks/gpu_suite.sh baselines OUT [ARGS...]     # experiments/baselines.py --preset study ARGS
+#
+# STOP_AFTER=S (study): SIGINT after S seconds, so the run finishes its chunk, checkpoints and can be continued
+# by the next call (the machine keeps RUN between calls while it is warm; otherwise carry it back).
 #
 # Needs, beside the checkout: .wheels/ (MuJoCo for the offline host, docs/gpu.md) and, for `bench`,
 # .baseline/ (version 0.1 of this repository: `git archive 6e00dc5 | tar -x -C .baseline`).
@@ -13,6 +18,10 @@ mode=${1:?mode: bench | paper | study}
 out=${2:?output folder}
 mkdir -p "$out"
 python -m pip install -q --no-index --no-deps .wheels/*.whl 2>&1 | tail -1
+[ "$mode" = baselines ] && python -m pip install -q --no-index --no-deps .wheels-evosax/*.whl 2>&1 | tail -1
+(nvidia-smi --query-gpu=timestamp,utilization.gpu,memory.used --format=csv,noheader -lms 500 > "$out/gpu_util.csv" 2>/dev/null) &
+sampler=$!
+trap 'kill $sampler 2>/dev/null' EXIT
 export PYTHONPATH=$PWD PYTHONUNBUFFERED=1 MUJOCO_GL=disable MJX_HEXAPOD_CACHE=/tmp/jax-cache
 nvidia-smi --query-gpu=name,memory.total,driver_version --format=csv,noheader
 python -c "import jax, mujoco; print('jax', jax.__version__, 'mujoco', mujoco.__version__, jax.devices())"
@@ -30,17 +39,18 @@ paper)
   # copy the metrics rows out as they come, so a machine taken back mid-run still returns them
   (while sleep 10; do cp /tmp/paper/metrics.jsonl "$out/paper_metrics.jsonl" 2>/dev/null; done) &
   copier=$!
-  trap 'kill $copier 2>/dev/null' EXIT  # the copy loop must not keep the command alive after the run
+  trap 'kill $copier $sampler 2>/dev/null' EXIT  # the copy loop must not keep the command alive after the run
   python benchmarks/protocol.py --out /tmp/paper --json "$out/paper.json" --repeat "${REPEAT:-0}"
   kill $copier 2>/dev/null
   cp /tmp/paper/results.json "$out/paper_results.json"; cp /tmp/paper/metrics.jsonl "$out/paper_metrics.jsonl"
   ;;
 study)
   run=${3:-$out/study-run}
-  if [ -f "$run/config.json" ]; then
-    python experiments/transfer.py --resume "$run" --no-progress
-  else
-    python experiments/transfer.py --preset study --experiment.video false --out "$run" --no-progress
-  fi
+  timeout -s INT -k 100 "${STOP_AFTER:-100000}" \
+    python experiments/study.py --preset study --experiment.video false --out "$run" --no-progress "${@:4}"
+  echo "study exit $?"
+  ;;
+baselines)
+  python experiments/baselines.py --preset study --backend mjx --out "$out/baselines" "${@:3}"
   ;;
 esac

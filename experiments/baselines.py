@@ -39,12 +39,17 @@ def main(argv=None) -> int:
     except ImportError:
         cli.fail('experiments/baselines.py needs evosax: pip install -e ".[baselines]"')
     out.mkdir(parents=True, exist_ok=True)
-    res = baselines.compare(config, args.strategies, args.tasks, config.experiment.backend, args.postures)
+    def partial(res):  # what is finished so far, in case the run is stopped
+        (out / "baselines.partial.json").write_text(json.dumps({**res, "config": config.to_dict()}))
+
+    res = baselines.compare(config, args.strategies, args.tasks, config.experiment.backend, args.postures,
+                            log=lambda m: print(m, flush=True), partial=partial)
     res["config"] = config.to_dict()
     (out / "baselines.json").write_text(json.dumps(res))
     (out / "baselines.md").write_text(baselines.table(res) + "\n")
     fig = baselines.figure(res)
     fig.savefig(out / "baselines.png", dpi=110)
+    (out / "baselines.partial.json").unlink(missing_ok=True)
     print(baselines.table(res))
     print(f"results: {out}")
     return 0

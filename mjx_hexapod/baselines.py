@@ -115,9 +115,11 @@ def run_mgg(task: HexapodTask, keys, config: Config):
 
 
 def compare(config: Config, strategies=STRATEGIES, tasks=("source", "target"), backend: str = "auto",
-            postures: int = 3, log=print) -> dict:
-    """Every strategy and MGG on each task at MGG's evaluation budget; returns curves and a summary."""
-    from mjx_hexapod import metrics
+            postures: int = 3, log=print, partial=None) -> dict:
+    """Every strategy and MGG on each task at MGG's evaluation budget; returns curves and a summary.
+
+    ``partial(out)``, if given, is called with the results so far after every method (a long run that is
+    stopped keeps what it finished)."""
 
     e = config.experiment
     n = e.seeds * e.source_trials
@@ -130,21 +132,29 @@ def compare(config: Config, strategies=STRATEGIES, tasks=("source", "target"), b
         best, evals, sol = run_mgg(task, keys, config)
         rows["MGG"] = {"best": best.tolist(), "evaluations": evals.tolist(), "seconds": time.time() - t0,
                        "second_look": second_look(task, sol).tolist()}
+        out["tasks"][name] = rows
+        _progress(name, "MGG", rows["MGG"], log, partial, out)
         lam = evolution.make_strategy(config).num_children  # evaluations of one MGG generation
         for s in strategies:
             t0 = time.time()
             b, ev, sol = run_evosax(s, task, keys, budget(config), max(lam, 4), postures)
             rows[s] = {"best": b.tolist(), "evaluations": ev.tolist(), "seconds": time.time() - t0,
                        "second_look": second_look(task, sol).tolist()}
-        for s, r in rows.items():
-            final = np.asarray(r["best"])[:, -1]
-            r["final"] = metrics.summary(final)
-            r["final_second_look"] = metrics.summary(r["second_look"])
-            log(f"{name}: {s:<9} final best {final.mean():.3f} [{r['final']['ci95'][0]:.3f}, "
-                f"{r['final']['ci95'][1]:.3f}], re-evaluated {r['final_second_look']['mean']:.3f} "
-                f"at {r['evaluations'][-1]} evaluations ({r['seconds']:.0f} s)")
-        out["tasks"][name] = rows
+            _progress(name, s, rows[s], log, partial, out)
     return out
+
+
+def _progress(task: str, method: str, r: dict, log, partial, out: dict) -> None:
+    from mjx_hexapod import metrics
+
+    final = np.asarray(r["best"])[:, -1]
+    r["final"] = metrics.summary(final)
+    r["final_second_look"] = metrics.summary(r["second_look"])
+    log(f"{task}: {method:<9} final best {final.mean():.3f} [{r['final']['ci95'][0]:.3f}, "
+        f"{r['final']['ci95'][1]:.3f}], re-evaluated {r['final_second_look']['mean']:.3f} "
+        f"at {r['evaluations'][-1]} evaluations ({r['seconds']:.0f} s)")
+    if partial is not None:
+        partial(out)
 
 
 def table(res: dict) -> str:
