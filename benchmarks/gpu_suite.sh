@@ -7,12 +7,15 @@
 #                                                  --preset study ARGS), resumable: an existing RUN is continued
 #   bash benchmarks/gpu_suite.sh baselines OUT [ARGS...]     # experiments/baselines.py --preset study ARGS
 #
-# STOP_AFTER=S (study): SIGINT after S seconds, so the run finishes its chunk, checkpoints and can be continued
-# by the next call (the machine keeps RUN between calls while it is warm; otherwise carry it back).
+# STOP_AFTER=S: baselines stop after S seconds (baselines.partial.json keeps each finished method); the
+# study gets SIGINT after S seconds, finishes its chunk, checkpoints and is continued by the next call
+# (the machine keeps RUN between calls while it is warm; otherwise carry it back).
 #
-# Needs, beside the checkout: .wheels/ (MuJoCo for the offline host, docs/gpu.md) and, for `bench`,
-# .baseline/ (version 0.1 of this repository: `git archive 6e00dc5 | tar -x -C .baseline`).
-# Every step prints as it goes and writes JSON under OUT; nvidia-smi samples the GPU every 0.2 s.
+# Needs, beside the checkout: .wheels/ (MuJoCo for the offline host, docs/gpu.md); for `bench`,
+# .baseline/ (version 0.1 of this repository: `git archive 6e00dc5 | tar -x -C .baseline`); for
+# `baselines`, .wheels-evosax/ (evosax 0.3.2, flax 0.12.8, optax and their pure-Python dependencies
+# for Python 3.12, downloaded with `pip download --no-deps`).
+# Every step prints as it goes and writes JSON under OUT; nvidia-smi samples the GPU every 0.5 s.
 set -uo pipefail
 mode=${1:?mode: bench | paper | study}
 out=${2:?output folder}
@@ -51,6 +54,8 @@ study)
   echo "study exit $?"
   ;;
 baselines)
-  python experiments/baselines.py --preset study --backend mjx --out "$out/baselines" "${@:3}"
+  timeout -k 10 "${STOP_AFTER:-100000}" \
+    python experiments/baselines.py --preset study --backend mjx --out "$out/baselines" "${@:3}"
+  echo "baselines exit $?"
   ;;
 esac
