@@ -29,7 +29,7 @@ from pathlib import Path
 
 import numpy as np
 
-from mjx_hexapod.analysis import SECOND_LOOK, second_look_rows  # noqa: F401  (SECOND_LOOK: for readers)
+from mjx_hexapod.analysis import SECOND_LOOK, second_look_rows
 from mjx_hexapod.config import Config, override
 
 CONDITIONS = {
@@ -195,14 +195,21 @@ def results_markdown(results: dict, figures_dir: Path | None = None, title: str 
     conds = {k.split("/", 1)[1]: v for k, v in results.items() if "/" in k}
     if len(conds) > 1:
         lines += ["## Ablations", "",
-                  "| condition | 3-posture share (Fig. 11) | jumpstart | time to threshold | asymptotic | area ratio |",
-                  "|---|---:|---|---|---|---|"]
+                  "| condition | 3-posture share (Fig. 11) | jumpstart | time to threshold | asymptotic | area ratio "
+                  "| final best re-simulated: new starts / other backend / converged |",
+                  "|---|---:|---|---|---|---|---|"]
         for name, res in conds.items():
             m = res["metrics"]
             cell = lambda k: f"{m[k]['mean']:+.3g} (p {m[k]['p_holm']:.2g})"
+            again = {label: d for label, _, _, d in second_look_rows(res)}
+            looks = " / ".join(f"{again[SECOND_LOOK[c]]['mean']:+.2f} (p {again[SECOND_LOOK[c]]['p_value']:.2g})"
+                               if SECOND_LOOK[c] in again else "-"
+                               for c in ("same_starts", "other_backend", "converged"))
             lines.append(f"| {name} | {100 * three_posture_share(res):.0f}% | {cell('jumpstart')} | "
-                         f"{cell('time_to_threshold')} | {cell('asymptotic')} | {cell('area_ratio')} |")
-        lines.append("")
+                         f"{cell('time_to_threshold')} | {cell('asymptotic')} | {cell('area_ratio')} | {looks} |")
+        lines += ["", "Holm-corrected p in the transfer measures' columns; the last column is the asymptotic "
+                  "comparison again on the final best gaits simulated anew (transfer - scratch, uncorrected "
+                  "p), as in each condition's second-look table.", ""]
     if figures_dir is not None:
         lines += figures(results, Path(figures_dir))
     return "\n".join(lines) + "\n"
