@@ -101,6 +101,21 @@ def second_look(task: HexapodTask, best: Chromosome, starts: int = 8, seed: int 
     return np.asarray(mean_over_keys(task, best, jax.random.split(jax.random.key(seed), starts)))
 
 
+def converged_look(task: HexapodTask, best: Chromosome, starts: int = 2, seed: int = 98) -> np.ndarray:
+    """Fitness ``[R]`` of each run's best solution simulated natively with the fidelity check's converged
+    solver at half the timestep (:func:`evaluation.converged_config`), from ``starts`` x ``fitness.samples``
+    new starts (mean): does the baseline's best survive the reference physics?"""
+    from mjx_hexapod.evaluation import converged_config
+
+    reference = HexapodTask(task.terrain, task.seed, converged_config(task.config), "native")
+    return second_look(reference, best, starts, seed)
+
+
+def solutions(best: Chromosome) -> dict:
+    """Each run's best solution as plain lists (postures [R, P, 18] in rad, length [R]), kept in baselines.json."""
+    return {"postures": np.asarray(best.postures).tolist(), "length": np.asarray(best.length).tolist()}
+
+
 def run_mgg(task: HexapodTask, keys, config: Config):
     """MGG from scratch on ``task`` (no transfer): best seen so far ``[R, G + 1]`` and evaluations ``[G + 1]``
     (re-evaluated parents included)."""
@@ -131,7 +146,8 @@ def compare(config: Config, strategies=STRATEGIES, tasks=("source", "target"), b
         t0 = time.time()
         best, evals, sol = run_mgg(task, keys, config)
         rows["MGG"] = {"best": best.tolist(), "evaluations": evals.tolist(), "seconds": time.time() - t0,
-                       "second_look": second_look(task, sol).tolist()}
+                       "second_look": second_look(task, sol).tolist(),
+                       "converged_look": converged_look(task, sol).tolist(), "solutions": solutions(sol)}
         out["tasks"][name] = rows
         _progress(name, "MGG", rows["MGG"], log, partial, out)
         lam = evolution.make_strategy(config).num_children  # evaluations of one MGG generation
@@ -139,7 +155,8 @@ def compare(config: Config, strategies=STRATEGIES, tasks=("source", "target"), b
             t0 = time.time()
             b, ev, sol = run_evosax(s, task, keys, budget(config), max(lam, 4), postures)
             rows[s] = {"best": b.tolist(), "evaluations": ev.tolist(), "seconds": time.time() - t0,
-                       "second_look": second_look(task, sol).tolist()}
+                       "second_look": second_look(task, sol).tolist(),
+                       "converged_look": converged_look(task, sol).tolist(), "solutions": solutions(sol)}
             _progress(name, s, rows[s], log, partial, out)
     return out
 
@@ -150,22 +167,23 @@ def _progress(task: str, method: str, r: dict, log, partial, out: dict) -> None:
     final = np.asarray(r["best"])[:, -1]
     r["final"] = metrics.summary(final)
     r["final_second_look"] = metrics.summary(r["second_look"])
+    r["final_converged_look"] = metrics.summary(r["converged_look"])
     log(f"{task}: {method:<9} final best {final.mean():.3f} [{r['final']['ci95'][0]:.3f}, "
-        f"{r['final']['ci95'][1]:.3f}], re-evaluated {r['final_second_look']['mean']:.3f} "
-        f"at {r['evaluations'][-1]} evaluations ({r['seconds']:.0f} s)")
+        f"{r['final']['ci95'][1]:.3f}], re-evaluated {r['final_second_look']['mean']:.3f}, converged solver "
+        f"{r['final_converged_look']['mean']:.3f} at {r['evaluations'][-1]} evaluations ({r['seconds']:.0f} s)")
     if partial is not None:
         partial(out)
 
 
 def table(res: dict) -> str:
     lines = [f"| task | method | best seen f (mean, 95% CI over {res['runs']} runs) | that solution re-evaluated "
-             "from 8 x E new starts | evaluations |", "|---|---|---|---|---:|"]
+             "from 8 x E new starts | and natively with the converged solver at dt/2 (2 x E new starts) "
+             "| evaluations |", "|---|---|---|---|---|---:|"]
+    cell = lambda g: f"{g['mean']:.3f} [{g['ci95'][0]:.3f}, {g['ci95'][1]:.3f}]" if g else "-"
     for task, rows in res["tasks"].items():
         for s, r in rows.items():
-            f, g = r["final"], r.get("final_second_look")
-            again = f"{g['mean']:.3f} [{g['ci95'][0]:.3f}, {g['ci95'][1]:.3f}]" if g else "-"
-            lines.append(f"| {task} | {s} | {f['mean']:.3f} [{f['ci95'][0]:.3f}, {f['ci95'][1]:.3f}] | {again} | "
-                         f"{r['evaluations'][-1]} |")
+            lines.append(f"| {task} | {s} | {cell(r['final'])} | {cell(r.get('final_second_look'))} | "
+                         f"{cell(r.get('final_converged_look'))} | {r['evaluations'][-1]} |")
     return "\n".join(lines)
 
 

@@ -46,6 +46,17 @@ def test_script_runs_mgg_and_evosax_at_equal_evaluations(tmp_path):
         assert np.all(np.isfinite(best))
         again = np.asarray(r["second_look"])  # the best solution re-evaluated from new starts
         assert again.shape == (2,) and np.all(np.isfinite(again))
+        conv = np.asarray(r["converged_look"])  # and with the converged solver at half the timestep
+        assert conv.shape == (2,) and np.all(np.isfinite(conv)) and not np.array_equal(conv, again)
+        sol = r["solutions"]  # the solution itself, so anyone can simulate it again
+        assert np.asarray(sol["postures"]).shape == (2, 6, 18) and len(sol["length"]) == 2
+    from mjx_hexapod.config import from_dict
+    from mjx_hexapod.genome import Chromosome
+    from mjx_hexapod.task import HexapodTask
+    task = HexapodTask("flat", 0, from_dict(res["config"]), "native")
+    sol = rows["CMA_ES"]["solutions"]
+    kept = Chromosome(np.asarray(sol["postures"], np.float32), np.asarray(sol["length"], np.int32))
+    np.testing.assert_allclose(baselines.second_look(task, kept), rows["CMA_ES"]["second_look"], rtol=1e-5)
     assert "| source | CMA_ES |" in (out / "baselines.md").read_text()
     assert (out / "baselines.png").stat().st_size > 10_000
     from mjx_hexapod import study
