@@ -21,9 +21,14 @@ PRESETS = {
     # Table II and the paper's 1000 generations, 10 source trials, 5 seeds.
     "paper": {},
     # 20 seeds at the paper's evaluation budget (10 families x 100 generations = 10,000 offspring a run,
-    # and with mgg.reevaluate 2,000 re-evaluations of parents).
-    "study": {"experiment.seeds": 20, "mgg.families": 10, "experiment.generations": 100,
-              "experiment.target_generations": 100, "experiment.block": 50, "experiment.checkpoint_every": 50},
+    # and with mgg.reevaluate 2,000 re-evaluations of parents), one source run per seed: with the paper's
+    # 10 source trials the source task alone would be 8.6e9 physics steps at E = 4, 48 minutes at the
+    # 3.0 M steps/s measured for flat ground on one H100 (docs/performance.md); with one trial the source is
+    # 8.6e8 steps and the target (both conditions) 1.7e9 at 2.68 M steps/s: about 16 minutes of rollouts
+    # there (an estimate from that throughput, not yet a measured run).
+    "study": {"experiment.seeds": 20, "experiment.source_trials": 1, "mgg.families": 10,
+              "experiment.generations": 100, "experiment.target_generations": 100, "experiment.block": 50,
+              "experiment.checkpoint_every": 50},
     # A few minutes on a 2-core CPU (native backend).
     "quick": {"experiment.seeds": 3, "experiment.source_trials": 2, "experiment.generations": 40,
               "experiment.target_generations": 40, "experiment.block": 10, "experiment.checkpoint_every": 10,
@@ -38,7 +43,7 @@ PRESETS = {
 }
 PRESET_NOTES = {"paper": "Table II, 1000 + 1000 generations, 5 seeds x 10 source trials",
                 "study": "20 seeds at the paper's budget of offspring (10 families x 100 generations; "
-                         "+20% parent re-evaluations with mgg.reevaluate)",
+                         "+20% parent re-evaluations with mgg.reevaluate), 1 source run per seed",
                 "quick": "a few minutes on a 2-core CPU", "smoke": "seconds, for tests"}
 SHORT = {"seeds": "experiment.seeds", "generations": "experiment.generations",
          "target-generations": "experiment.target_generations", "families": "mgg.families",
