@@ -17,7 +17,7 @@
 # for Python 3.12, downloaded with `pip download --no-deps`).
 # Every step prints as it goes and writes JSON under OUT; nvidia-smi samples the GPU every 0.5 s.
 set -uo pipefail
-mode=${1:?mode: bench | paper | study}
+mode=${1:?mode: bench | paper | study | baselines}
 out=${2:?output folder}
 mkdir -p "$out"
 python -m pip install -q --no-index --no-deps .wheels/*.whl 2>&1 | tail -1

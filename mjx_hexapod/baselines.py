@@ -101,14 +101,12 @@ def second_look(task: HexapodTask, best: Chromosome, starts: int = 8, seed: int 
     return np.asarray(mean_over_keys(task, best, jax.random.split(jax.random.key(seed), starts)))
 
 
-def converged_look(task: HexapodTask, best: Chromosome, starts: int = 2, seed: int = 98) -> np.ndarray:
-    """Fitness ``[R]`` of each run's best solution simulated natively with the fidelity check's converged
-    solver at half the timestep (:func:`evaluation.converged_config`), from ``starts`` x ``fitness.samples``
-    new starts (mean): does the baseline's best survive the reference physics?"""
+def reference_task(task: HexapodTask) -> HexapodTask:
+    """``task`` natively with the fidelity check's converged solver at half the timestep
+    (:func:`evaluation.converged_config`): the reference physics a baseline's best must survive."""
     from mjx_hexapod.evaluation import converged_config
 
-    reference = HexapodTask(task.terrain, task.seed, converged_config(task.config), "native")
-    return second_look(reference, best, starts, seed)
+    return HexapodTask(task.terrain, task.seed, converged_config(task.config), "native")
 
 
 def solutions(best: Chromosome) -> dict:
@@ -139,40 +137,39 @@ def compare(config: Config, strategies=STRATEGIES, tasks=("source", "target"), b
     e = config.experiment
     n = e.seeds * e.source_trials
     out = {"budget": budget(config), "runs": n, "postures": postures, "tasks": {}}
+    lam = evolution.make_strategy(config).num_children  # evaluations of one MGG generation
     for name in tasks:
         task = HexapodTask("flat" if name == "source" else "rough", e.terrain_seed, config, backend)
+        reference = reference_task(task)
         keys = pipeline.source_keys(config) if name == "source" else jax.random.split(jax.random.key(7), n)
-        rows = {}
-        t0 = time.time()
-        best, evals, sol = run_mgg(task, keys, config)
-        rows["MGG"] = {"best": best.tolist(), "evaluations": evals.tolist(), "seconds": time.time() - t0,
-                       "second_look": second_look(task, sol).tolist(),
-                       "converged_look": converged_look(task, sol).tolist(), "solutions": solutions(sol)}
-        out["tasks"][name] = rows
-        _progress(name, "MGG", rows["MGG"], log, partial, out)
-        lam = evolution.make_strategy(config).num_children  # evaluations of one MGG generation
-        for s in strategies:
+        rows = out["tasks"][name] = {}
+        searches = {"MGG": lambda: run_mgg(task, keys, config)}
+        searches.update({s: (lambda s=s: run_evosax(s, task, keys, budget(config), max(lam, 4), postures))
+                         for s in strategies})
+        for method, search in searches.items():
             t0 = time.time()
-            b, ev, sol = run_evosax(s, task, keys, budget(config), max(lam, 4), postures)
-            rows[s] = {"best": b.tolist(), "evaluations": ev.tolist(), "seconds": time.time() - t0,
-                       "second_look": second_look(task, sol).tolist(),
-                       "converged_look": converged_look(task, sol).tolist(), "solutions": solutions(sol)}
-            _progress(name, s, rows[s], log, partial, out)
+            best, evals, sol = search()
+            rows[method] = _row(best, evals, time.time() - t0, task, reference, sol)
+            r = rows[method]
+            log(f"{name}: {method:<9} final best {r['final']['mean']:.3f} [{r['final']['ci95'][0]:.3f}, "
+                f"{r['final']['ci95'][1]:.3f}], re-evaluated {r['final_second_look']['mean']:.3f}, converged "
+                f"solver {r['final_converged_look']['mean']:.3f} at {r['evaluations'][-1]} evaluations "
+                f"({r['seconds']:.0f} s)")
+            if partial is not None:
+                partial(out)
     return out
 
 
-def _progress(task: str, method: str, r: dict, log, partial, out: dict) -> None:
+def _row(best, evals, seconds: float, task: HexapodTask, reference: HexapodTask, sol: Chromosome) -> dict:
+    """One method's record: curves, its best solutions and their second looks (run's physics from 8 x E
+    new starts; the reference physics from 2 x E), each with its summary over runs."""
     from mjx_hexapod import metrics
 
-    final = np.asarray(r["best"])[:, -1]
-    r["final"] = metrics.summary(final)
-    r["final_second_look"] = metrics.summary(r["second_look"])
-    r["final_converged_look"] = metrics.summary(r["converged_look"])
-    log(f"{task}: {method:<9} final best {final.mean():.3f} [{r['final']['ci95'][0]:.3f}, "
-        f"{r['final']['ci95'][1]:.3f}], re-evaluated {r['final_second_look']['mean']:.3f}, converged solver "
-        f"{r['final_converged_look']['mean']:.3f} at {r['evaluations'][-1]} evaluations ({r['seconds']:.0f} s)")
-    if partial is not None:
-        partial(out)
+    again, conv = second_look(task, sol), second_look(reference, sol, starts=2, seed=98)
+    return {"best": best.tolist(), "evaluations": evals.tolist(), "seconds": seconds,
+            "second_look": again.tolist(), "converged_look": conv.tolist(), "solutions": solutions(sol),
+            "final": metrics.summary(best[:, -1]), "final_second_look": metrics.summary(again),
+            "final_converged_look": metrics.summary(conv)}
 
 
 def table(res: dict) -> str:

@@ -164,6 +164,7 @@ def results_markdown(results: dict, figures_dir: Path | None = None, title: str 
              "every number is read from their `results.json`. Intervals: bootstrap 95% of the mean over seeds; "
              "r: matched-pairs rank-biserial effect size; p: exact two-sided Wilcoxon signed-rank, Holm-corrected "
              "over the four transfer measures; floor: the smallest p the number of seeds allows.", ""]
+    second_looks = {label: second_look_rows(res) for label, res in results.items()}
     for label, res in results.items():
         cfg = res.get("config", {})
         e = cfg.get("experiment", {})
@@ -177,7 +178,7 @@ def results_markdown(results: dict, figures_dir: Path | None = None, title: str 
         for claim, ours, holds in claim_rows(res):
             lines.append(f"| {claim} | {ours} | {holds} |")
         lines.append("")
-        second = second_look_rows(res)
+        second = second_looks[label]
         if second:
             # every check of a group records the same GA fitness
             gt, gs = (np.asarray(next(iter(res["fidelity"][g].values()))["ga"], float)
@@ -192,16 +193,17 @@ def results_markdown(results: dict, figures_dir: Path | None = None, title: str 
                              f"{d['ci95'][1]:+.3f}], r = {d['effect_size']:+.2f}, p = {d['p_value']:.3g} "
                              f"({d['min_p']:.3g}) |")
             lines.append("")
-    conds = {k.split("/", 1)[1]: v for k, v in results.items() if "/" in k}
+    conds = {k.split("/", 1)[1]: k for k in results if "/" in k}
     if len(conds) > 1:
         lines += ["## Ablations", "",
                   "| condition | 3-posture share (Fig. 11) | jumpstart | time to threshold | asymptotic | area ratio "
                   "| final best re-simulated: new starts / other backend / converged |",
                   "|---|---:|---|---|---|---|---|"]
-        for name, res in conds.items():
+        for name, label in conds.items():
+            res = results[label]
             m = res["metrics"]
             cell = lambda k: f"{m[k]['mean']:+.3g} (p {m[k]['p_holm']:.2g})"
-            again = {label: d for label, _, _, d in second_look_rows(res)}
+            again = {check: d for check, _, _, d in second_looks[label]}
             looks = " / ".join(f"{again[SECOND_LOOK[c]]['mean']:+.2f} (p {again[SECOND_LOOK[c]]['p_value']:.2g})"
                                if SECOND_LOOK[c] in again else "-"
                                for c in ("same_starts", "other_backend", "converged"))
