@@ -9,6 +9,14 @@ other backend, (b) with a converged solver at half the timestep, (c) from
 fresh perturbed starts and (d), for target gaits, on the unseen terrains
 (:mod:`mjx_hexapod.evaluation`), and prints the same table as the run's
 summary. ``--json`` writes the checks.
+
+The jumpstart's gaits get the same look (``--groups initial``): each target
+run's initial population is rebuilt from the features the run stored
+(``transfer_features``; for runs older than that, from the best source gaits
+when ``source_trials`` is 1), evaluated with the run's keys on ``--backend``,
+compared with the recorded generation-0 best, and each run's best re-simulated.
+
+    python benchmarks/fidelity.py runs/gpu-study/default --backend native --groups initial
 """
 
 import argparse
@@ -19,6 +27,7 @@ from pathlib import Path
 import mjx_hexapod  # noqa: F401  (CPU hang guard before jax)
 import jax
 import jax.numpy as jnp
+import numpy as np
 
 from mjx_hexapod import analysis, evaluation, pipeline
 from mjx_hexapod.config import override
@@ -31,6 +40,8 @@ def main():
     p.add_argument("run_dir", type=Path)
     p.add_argument("--backend", default=None, help="the run's own backend unless given (mjx | native)")
     p.add_argument("--starts", type=int, default=None, help="fresh starts per gait (default: the run's fidelity_starts)")
+    p.add_argument("--groups", choices=("final", "initial", "all"), default="all",
+                   help="final: the best gaits at the end; initial: the initial populations' best (jumpstart)")
     p.add_argument("--json", type=Path, default=None)
     a = p.parse_args()
     store = RunStore.open(a.run_dir)
@@ -39,21 +50,48 @@ def main():
         store.config = override(store.config, {"experiment.fidelity_starts": a.starts})
     exp = pipeline.Experiment(store, a.backend or store.meta["backend"], progress=False)
     groups = {}
-    for name, rec in res["best_gaits"].items():
-        task = "source" if name == "source" else "target"
-        g = Chromosome(jnp.asarray(rec["postures"], jnp.float32), jnp.asarray(rec["length"], jnp.int32))
-        groups[name] = (task, g, rec["ga_fitness"])
+    if a.groups in ("final", "all"):
+        for name, rec in res["best_gaits"].items():
+            task = "source" if name == "source" else "target"
+            g = Chromosome(jnp.asarray(rec["postures"], jnp.float32), jnp.asarray(rec["length"], jnp.int32))
+            groups[name] = (task, g, rec["ga_fitness"])
+    initial_check = None
+    if a.groups in ("initial", "all") and "target" in res:
+        features = run_features(res, exp.config)
+        recorded = [row[0] for row in res["target"]["transfer"]["best"] + res["target"]["scratch"]["best"]]
+        initial, initial_check = evaluation.initial_best(exp, features, recorded)
+        # the record is the GA's own generation 0: the look compares with it, not with this evaluation
+        groups.update({n: (t, g, np.asarray(initial_check["recorded"])[sl]) for (n, (t, g, _)), sl in
+                       zip(initial.items(), (slice(0, exp.config.experiment.seeds),
+                                             slice(exp.config.experiment.seeds, None)))})
+    if not groups:
+        p.error(f"--groups {a.groups}: {a.run_dir} has no such gaits")
     fid = evaluation.fidelity_checks(groups, exp, jax.random.key(2024))
     print(f"run folder {a.run_dir} (backend {exp.backend})")
-    print(analysis.summary_table({"fidelity": fid}))
+    look = {"fidelity": fid, **({"initial_check": initial_check} if initial_check else {})}
+    print(analysis.summary_table(look))
     o = fid["overall"]
     print(f"overall (other backend and converged solver): median drop {o['median_drop']:+.1%}, "
           f"worst {o['worst_drop']:+.1%}, gaits with a failed rollout: {o['failed_gaits']}")
     print(f"of which the simulator (against the run's own physics from the same starts): median "
           f"{o['simulator_median_drop']:+.1%}, worst {o['simulator_worst_drop']:+.1%}")
     if a.json:
-        a.json.write_text(json.dumps(fid, indent=1))
+        a.json.write_text(json.dumps(look, indent=1))
     return 0
+
+
+def run_features(res: dict, config):
+    """The features the run built its transferred individuals from: stored, or (one source trial, or the
+    tripod) recomputed from the best source gaits."""
+    if "transfer_features" in res:
+        return jnp.asarray(res["transfer_features"], jnp.float32)
+    e = config.experiment
+    if e.source_trials != 1 and config.transfer.source != "tripod":
+        sys.exit(f"the run stores no transfer_features and has source_trials = "
+                 f"{e.source_trials}: its initial populations cannot be rebuilt from the best gaits alone")
+    rec = res["best_gaits"]["source"]
+    best = Chromosome(jnp.asarray(rec["postures"], jnp.float32), jnp.asarray(rec["length"], jnp.int32))
+    return pipeline.knowledge_features(best, config)
 
 
 if __name__ == "__main__":

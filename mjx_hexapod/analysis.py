@@ -109,6 +109,10 @@ def results(history: dict, config: Config, tasks, evals: dict, backend: str) -> 
             res["generalisation"] = {}
     if "fidelity" in evals:
         res["fidelity"] = evals["fidelity"]
+    if "initial_check" in evals:
+        res["initial_check"] = evals["initial_check"]
+    if "features" in evals:  # what the target's initial populations were built from (post-hoc looks rebuild them)
+        res["transfer_features"] = np.asarray(evals["features"], np.float32).astype(float).tolist()  # exact
     res["_knowledge"] = knowledge  # numpy, for the writers; removed before results.json
     return res
 
@@ -162,11 +166,18 @@ def summary_table(res: dict) -> str:
                 parts.append(f"{c} median {v['median_drop']:+.1%} worst {v['worst_drop']:+.1%}{sim} "
                              f"failed rollouts {v['failed_rollouts']}/{v['rollouts']}")
             lines.append(f"  {name:<16} " + "; ".join(parts))
-    second = second_look_rows(res)
-    if second:
-        lines.append("second look at each seed's final best target gait, transfer - scratch, re-simulated: "
-                     + "; ".join(f"{label} {d['mean']:+.3f} (p = {d['p_value']:.3g})"
-                                                  for label, _, _, d in second))
+    for which, text in (("final", "final best target gait (asymptotic)"),
+                        ("initial", "initial best target gait (jumpstart)")):
+        second = second_look_rows(res, which)
+        if second:
+            lines.append(f"second look at each seed's {text}, transfer - scratch, re-simulated: "
+                         + "; ".join(f"{label} {d['mean']:+.3f} (p = {d['p_value']:.3g})"
+                                     for label, _, _, d in second))
+    ic = res.get("initial_check")
+    if ic and "max_abs_difference" in ic:
+        lines.append(f"initial populations rebuilt and evaluated again ({ic['backend']}): best per run within "
+                     f"{ic['max_abs_difference']:.2g} of the recorded generation 0"
+                     + ("" if ic["same_best"] else " (NOT the recorded values)"))
     for task in ("source", "target"):
         f = (res.get(task) or {}).get("failures")
         if f:
@@ -181,17 +192,23 @@ SECOND_LOOK = {"same_starts": "run's physics, new starts", "fresh_starts": "run'
                "unseen_terrains": "unseen terrains"}
 
 
-def second_look_rows(res: dict) -> list:
-    """The asymptotic comparison again on re-evaluated fitness: each seed's best target gait with transfer
-    against without, re-simulated by every fidelity check. ``[(check, transfer mean, scratch mean, paired
-    difference stats)]``; empty without a fidelity section."""
+SECOND_LOOK_GROUPS = {"final": ("target_transfer", "target_scratch"),
+                      "initial": ("initial_transfer", "initial_scratch")}
+
+
+def second_look_rows(res: dict, which: str = "final") -> list:
+    """A transfer measure again on re-evaluated fitness: each seed's best target gait with transfer against
+    without, re-simulated by every fidelity check. ``which``: "final" (the final best gaits: the asymptotic
+    comparison) or "initial" (the initial populations' best: the jumpstart). ``[(check, transfer mean,
+    scratch mean, paired difference stats)]``; empty where the fidelity section lacks the groups."""
     fid = res.get("fidelity") or {}
-    if "target_transfer" not in fid or "target_scratch" not in fid:
+    gt, gs = SECOND_LOOK_GROUPS[which]
+    if gt not in fid or gs not in fid:
         return []
     rows = []
     for check, label in SECOND_LOOK.items():
-        if check in fid["target_transfer"] and check in fid["target_scratch"]:
-            t = np.asarray(fid["target_transfer"][check]["re"], float)
-            sc = np.asarray(fid["target_scratch"][check]["re"], float)
+        if check in fid[gt] and check in fid[gs]:
+            t = np.asarray(fid[gt][check]["re"], float)
+            sc = np.asarray(fid[gs][check]["re"], float)
             rows.append((label, float(t.mean()), float(sc.mean()), metrics.paired_stats(t, sc)))
     return rows

@@ -13,6 +13,12 @@ number is reported it gets a second look (:func:`fidelity_checks`):
 * ``unseen_terrains`` (target gaits): the ``experiment.generalisation_terrains``
   rough terrains the search never saw, ``fidelity_starts`` starts each.
 
+The jumpstart gets the same look (:func:`initial_best`): each target run's
+initial population is rebuilt from the source's best gaits and the run's
+keys, evaluated again exactly as at generation 0 (which must reproduce the
+recorded initial best), and its best gait re-simulated by every check but
+the unseen terrains.
+
 Every check reports, per gait, the GA fitness, the re-evaluated fitness,
 the relative drop ``(ga - re) / |ga|`` and the failed rollouts by cause,
 and a summary (median and worst drop, failures). Re-evaluations on the
@@ -113,13 +119,16 @@ class PackedEvaluator:
         return result
 
 
-def fidelity_checks(groups: dict, experiment, key, other_backend: str | None = None) -> dict:
+def fidelity_checks(groups: dict, experiment, key, other_backend: str | None = None,
+                    unseen: tuple = ("target_transfer", "target_scratch")) -> dict:
     """The second look at every group of best gaits.
 
     ``groups``: ``{name: (task name, Chromosome[G], ga_fitness[G])}`` with task
     name "source" or "target". Returns ``{name: {check: summary}}`` plus an
     ``"overall"`` summary of the backend and converged checks. ``other_backend``:
-    the backend of the ``other_backend`` check (default: the one the run did not use).
+    the backend of the ``other_backend`` check (default: the one the run did not use). ``unseen``: the
+    groups also simulated on the unseen terrains. The ``"overall"`` summary covers the final best gaits
+    (source and target) only.
     """
     cfg = experiment.config
     e = cfg.experiment
@@ -155,7 +164,7 @@ def fidelity_checks(groups: dict, experiment, key, other_backend: str | None = N
         res["fresh_starts"] = {**_summary(ga, fresh.total.mean(1), fresh.failures.sum(1),
                                           fresh.total.size * cfg.fitness.samples, fresh.distance.mean(1), cfg),
                                "causes": _causes(fresh), "starts": e.fidelity_starts}
-        if task_name == "target" and e.generalisation_terrains > 0:
+        if task_name == "target" and name in unseen and e.generalisation_terrains > 0:
             rows = []
             for j, ts in enumerate(terrain_seeds(cfg)):
                 rows.append(packed(experiment.task("target", terrain_seed=ts), gaits, e.fidelity_starts,
@@ -167,9 +176,10 @@ def fidelity_checks(groups: dict, experiment, key, other_backend: str | None = N
                 "per_terrain": total.tolist(), "terrain_seeds": terrain_seeds(cfg),
                 "causes": {c: int(sum(np.sum(getattr(r, c)) for r in rows)) for c in CAUSES}}
         out[name] = res
-    drops = np.concatenate([np.asarray(out[n][c]["drop"]) for n in out for c in ("other_backend", "converged")])
-    fails = sum(out[n][c]["failed_gaits"] for n in out for c in ("other_backend", "converged"))
-    sim = np.concatenate([np.asarray(out[n][c]["vs_same_starts"]["drop"]) for n in out
+    final = [n for n in out if not n.startswith("initial_")] or list(out)
+    drops = np.concatenate([np.asarray(out[n][c]["drop"]) for n in final for c in ("other_backend", "converged")])
+    fails = sum(out[n][c]["failed_gaits"] for n in final for c in ("other_backend", "converged"))
+    sim = np.concatenate([np.asarray(out[n][c]["vs_same_starts"]["drop"]) for n in final
                           for c in ("other_backend", "converged")])
     out["overall"] = {"median_drop": float(np.median(drops)), "worst_drop": float(np.max(drops)),
                       "failed_gaits": int(fails), "checks": ["other_backend", "converged"],
@@ -232,6 +242,41 @@ def best_gaits(experiment) -> dict:
     return out
 
 
+def initial_best(experiment, features=None, recorded=None) -> tuple[dict, dict]:
+    """The best gait of each target run's initial population, the gaits the jumpstart compares.
+
+    Rebuilds the initial populations (:func:`~mjx_hexapod.pipeline.target_populations` from ``features``,
+    default ``experiment.features``) and evaluates them with the run's own keys and program, as at
+    generation 0. Returns ``(groups, check)``: ``groups`` = ``{"initial_transfer" | "initial_scratch":
+    ("target", Chromosome[S], fitness[S])}`` with the fitness of this evaluation, and ``check`` = how far
+    its best per run lies from ``recorded`` (default: the run's generation-0 history), 0 when the run's
+    own backend and program reproduce the record.
+    """
+    from mjx_hexapod import evolution, pipeline
+
+    cfg = experiment.config
+    s = cfg.experiment.seeds
+    keys, pop = pipeline.target_populations(experiment.features if features is None else features, cfg)
+    _, pop, k_eval = evolution.initial_keys(keys, cfg, pop)
+    fit = experiment.packed("target").evaluate_runs(experiment.task("target"), pop, k_eval,
+                                                    jnp.float32(cfg.fitness.samples > 1))
+    total = np.asarray(fit.total)  # [2 S, P]
+    i = total.argmax(1)
+    best = jax.tree.map(lambda x: np.asarray(x)[np.arange(2 * s), i], pop)
+    fmax = total.max(1)
+    if recorded is None and experiment.history.get("target") is not None:
+        recorded = np.asarray(experiment.history["target"]["best"][0])
+    check = {"backend": experiment.backend}
+    if recorded is not None:
+        diff = np.abs(fmax - np.asarray(recorded, float))
+        check.update(recorded=[float(x) for x in recorded], max_abs_difference=float(diff.max()),
+                     same_best=bool(diff.max() <= 1e-5 * max(1.0, float(np.abs(fmax).max()))))
+    take = lambda sl: jax.tree.map(lambda x: x[sl], best)
+    groups = {"initial_transfer": ("target", take(slice(0, s)), fmax[:s]),
+              "initial_scratch": ("target", take(slice(s, 2 * s)), fmax[s:])}
+    return groups, check
+
+
 def evaluate_run(experiment) -> dict:
     """Every simulation the report needs, after the search: returns a dict of plain arrays and records."""
     cfg = experiment.config
@@ -239,8 +284,14 @@ def evaluate_run(experiment) -> dict:
     key = jax.random.fold_in(jax.random.key(e.terrain_seed), 99)
     groups = best_gaits(experiment)
     out = {"best": {n: (t, jax.tree.map(np.asarray, g), np.asarray(f)) for n, (t, g, f) in groups.items()}}
+    if "target" in experiment.tasks and experiment.features is not None:
+        out["features"] = np.asarray(experiment.features)
     if e.fidelity:
-        out["fidelity"] = fidelity_checks(groups, experiment, jax.random.fold_in(key, 1))
+        looked = dict(groups)
+        if "features" in out:
+            initial, out["initial_check"] = initial_best(experiment)
+            looked.update(initial)
+        out["fidelity"] = fidelity_checks(looked, experiment, jax.random.fold_in(key, 1))
     if "target" in experiment.tasks and e.generalisation_terrains > 0:
         fid = out.get("fidelity")
         if fid is not None:

@@ -25,11 +25,12 @@ p-values, every ablation, figures.
 from __future__ import annotations
 
 import json
+import time
 from pathlib import Path
 
 import numpy as np
 
-from mjx_hexapod.analysis import SECOND_LOOK, second_look_rows
+from mjx_hexapod.analysis import SECOND_LOOK, SECOND_LOOK_GROUPS, second_look_rows
 from mjx_hexapod.config import Config, override
 
 CONDITIONS = {
@@ -64,19 +65,35 @@ def run_study(out, base: Config, conditions, backend: str = "auto", progress: bo
     for name in conditions:
         cfg = condition_config(base, name)
         folder = out / name
-        if (folder / "results.json").exists():
-            log(f"{name}: done already ({folder})")
-        elif (folder / "config.json").exists():
-            log(f"{name}: resuming {folder}")
-            pipeline.Experiment.resume(folder, progress=progress, log=log).execute()
-        else:
-            check_new_folder(folder)
-            log(f"{name}: {CONDITIONS[name] or 'defaults'} -> {folder}")
-            pipeline.Experiment.create(folder, cfg, backend, progress=progress, log=log).execute()
-        res = json.loads((folder / "results.json").read_text())
-        index["conditions"][name] = {"folder": name, "overrides": CONDITIONS[name],
-                                     "wall_s": res.get("timings", {}).get("total_s")}
-        index_path.write_text(json.dumps(index, indent=2))
+        entry = index["conditions"].get(name, {})
+        segments = list(entry.get("segments_s", []))
+        t0 = time.time()
+        ran = True
+        try:
+            if (folder / "results.json").exists():
+                log(f"{name}: done already ({folder})")
+                ran = False
+            elif (folder / "config.json").exists():
+                log(f"{name}: resuming {folder}")
+                pipeline.Experiment.resume(folder, progress=progress, log=log).execute()
+            else:
+                check_new_folder(folder)
+                log(f"{name}: {CONDITIONS[name] or 'defaults'} -> {folder}")
+                pipeline.Experiment.create(folder, cfg, backend, progress=progress, log=log).execute()
+        finally:
+            # every execution of a condition (an interrupted one too) adds its wall time, so a study continued
+            # over several calls reports the whole time, not its last call's
+            started = (folder / "config.json").exists()
+            if ran and started:
+                segments.append(round(time.time() - t0, 3))
+            done = (folder / "results.json").exists()
+            res = json.loads((folder / "results.json").read_text()) if done else {}
+            if started:
+                index["conditions"][name] = {"folder": name, "overrides": CONDITIONS[name], "finished": done,
+                                             "wall_s": round(sum(segments), 3) if segments else
+                                             res.get("timings", {}).get("total_s"),
+                                             "segments_s": segments}
+                index_path.write_text(json.dumps(index, indent=2))
     return index
 
 
@@ -89,6 +106,8 @@ def load_results(folders) -> dict:
     for f in map(Path, folders):
         if (f / "study.json").exists():
             for name, meta in json.loads((f / "study.json").read_text())["conditions"].items():
+                if not (f / meta["folder"] / "results.json").exists():
+                    continue  # not finished yet (an interrupted study)
                 out[f"{f.name}/{name}"] = json.loads((f / meta["folder"] / "results.json").read_text())
         else:
             out[f.name] = json.loads((f / "results.json").read_text())
@@ -164,7 +183,8 @@ def results_markdown(results: dict, figures_dir: Path | None = None, title: str 
              "every number is read from their `results.json`. Intervals: bootstrap 95% of the mean over seeds; "
              "r: matched-pairs rank-biserial effect size; p: exact two-sided Wilcoxon signed-rank, Holm-corrected "
              "over the four transfer measures; floor: the smallest p the number of seeds allows.", ""]
-    second_looks = {label: second_look_rows(res) for label, res in results.items()}
+    second_looks = {label: {w: second_look_rows(res, w) for w in ("final", "initial")}
+                    for label, res in results.items()}
     for label, res in results.items():
         cfg = res.get("config", {})
         e = cfg.get("experiment", {})
@@ -178,40 +198,55 @@ def results_markdown(results: dict, figures_dir: Path | None = None, title: str 
         for claim, ours, holds in claim_rows(res):
             lines.append(f"| {claim} | {ours} | {holds} |")
         lines.append("")
-        second = second_looks[label]
-        if second:
+        for which, what in (("final", "final best target gaits (each seed's best with transfer against its best "
+                                      "without: the asymptotic comparison)"),
+                            ("initial", "initial populations' best target gaits (the jumpstart), the populations "
+                                        "rebuilt and evaluated again as at generation 0")):
+            second = second_looks[label][which]
+            if not second:
+                continue
             # every check of a group records the same GA fitness
             gt, gs = (np.asarray(next(iter(res["fidelity"][g].values()))["ga"], float)
-                      for g in ("target_transfer", "target_scratch"))
-            lines += ["Second look at the final best target gaits (each seed's best with transfer against its "
-                      f"best without; GA fitness {gt.mean():.3f} against {gs.mean():.3f}, difference "
-                      f"{(gt - gs).mean():+.3f}), re-simulated:", "",
+                      for g in SECOND_LOOK_GROUPS[which])
+            lines += [f"Second look at the {what}; GA fitness {gt.mean():.3f} against {gs.mean():.3f}, difference "
+                      f"{(gt - gs).mean():+.3f}; re-simulated:", "",
                       "| re-simulated with | transfer | scratch | difference [95% CI], r, p (floor) |",
                       "|---|---:|---:|---|"]
-            for label, t, sc, d in second:
-                lines.append(f"| {label} | {t:.3f} | {sc:.3f} | {d['mean']:+.3f} [{d['ci95'][0]:+.3f}, "
+            for look, t, sc, d in second:
+                lines.append(f"| {look} | {t:.3f} | {sc:.3f} | {d['mean']:+.3f} [{d['ci95'][0]:+.3f}, "
                              f"{d['ci95'][1]:+.3f}], r = {d['effect_size']:+.2f}, p = {d['p_value']:.3g} "
                              f"({d['min_p']:.3g}) |")
             lines.append("")
-    conds = {k.split("/", 1)[1]: k for k in results if "/" in k}
-    if len(conds) > 1:
-        lines += ["## Ablations", "",
+    studies: dict = {}  # {study folder: {condition: label}}, one ablation table each
+    for k in results:
+        if "/" in k:
+            folder, name = k.split("/", 1)
+            studies.setdefault(folder, {})[name] = k
+    for folder, conds in studies.items():
+        if len(conds) < 2:
+            continue
+        lines += [f"## Ablations ({folder})" if len(studies) > 1 else "## Ablations", "",
                   "| condition | 3-posture share (Fig. 11) | jumpstart | time to threshold | asymptotic | area ratio "
-                  "| final best re-simulated: new starts / other backend / converged |",
-                  "|---|---:|---|---|---|---|---|"]
+                  "| final best re-simulated: new starts / other backend / converged "
+                  "| initial best re-simulated: new starts / other backend / converged |",
+                  "|---|---:|---|---|---|---|---|---|"]
         for name, label in conds.items():
             res = results[label]
             m = res["metrics"]
             cell = lambda k: f"{m[k]['mean']:+.3g} (p {m[k]['p_holm']:.2g})"
-            again = {check: d for check, _, _, d in second_looks[label]}
-            looks = " / ".join(f"{again[SECOND_LOOK[c]]['mean']:+.2f} (p {again[SECOND_LOOK[c]]['p_value']:.2g})"
-                               if SECOND_LOOK[c] in again else "-"
-                               for c in ("same_starts", "other_backend", "converged"))
+            looks = []
+            for which in ("final", "initial"):
+                again = {check: d for check, _, _, d in second_looks[label][which]}
+                looks.append(" / ".join(f"{again[SECOND_LOOK[c]]['mean']:+.2f} (p {again[SECOND_LOOK[c]]['p_value']:.2g})"
+                                        if SECOND_LOOK[c] in again else "-"
+                                        for c in ("same_starts", "other_backend", "converged")))
             lines.append(f"| {name} | {100 * three_posture_share(res):.0f}% | {cell('jumpstart')} | "
-                         f"{cell('time_to_threshold')} | {cell('asymptotic')} | {cell('area_ratio')} | {looks} |")
-        lines += ["", "Holm-corrected p in the transfer measures' columns; the last column is the asymptotic "
-                  "comparison again on the final best gaits simulated anew (transfer - scratch, uncorrected "
-                  "p), as in each condition's second-look table.", ""]
+                         f"{cell('time_to_threshold')} | {cell('asymptotic')} | {cell('area_ratio')} | "
+                         f"{looks[0]} | {looks[1]} |")
+        lines += ["", "Holm-corrected p in the transfer measures' columns; the next-to-last column is the asymptotic "
+                  "comparison again on the final best gaits simulated anew, the last the jumpstart again on the "
+                  "initial populations' best gaits (transfer - scratch, uncorrected p), as in each condition's "
+                  "second-look tables; - where the run predates the initial-best look.", ""]
     if figures_dir is not None:
         lines += figures(results, Path(figures_dir))
     return "\n".join(lines) + "\n"
@@ -245,14 +280,19 @@ def baselines_section(folder, figures_dir: Path | None = None) -> str:
     from mjx_hexapod import baselines
 
     folder = Path(folder)
-    res = json.loads((folder / "baselines.json").read_text())
+    done = (folder / "baselines.json").exists()
+    if not done and not (folder / "baselines.partial.json").exists():
+        raise FileNotFoundError(f"{folder}: neither baselines.json nor baselines.partial.json")
+    res = json.loads((folder / ("baselines.json" if done else "baselines.partial.json")).read_text())
     cfg = res.get("config", {})
     e = cfg.get("experiment", {})
     lines = ["## Baselines at equal evaluations", "",
              f"`{folder.name}`: MGG (variable-length chromosomes, no transfer) against evosax strategies over a "
              f"fixed {res['postures']}-posture genome, {res['runs']} runs ({e.get('seeds', '?')} seeds x "
              f"{e.get('source_trials', '?')} trials), {res['budget']} evaluations a run, the same task, fitness "
-             "and run seeds for every method; best fitness seen so far, and the solution behind it re-evaluated.",
+             "and run seeds for every method; best fitness seen so far, and the solution behind it re-evaluated."
+             + ("" if done else " **Partial**: the run was stopped before every method had finished "
+                "(`baselines.partial.json`); the rows are the methods that had."),
              "", baselines.table(res), ""]
     if figures_dir is not None and (folder / "baselines.png").exists():
         Path(figures_dir).mkdir(parents=True, exist_ok=True)

@@ -63,3 +63,10 @@ def test_script_runs_mgg_and_evosax_at_equal_evaluations(tmp_path):
     section = study.baselines_section(out, tmp_path / "img")
     assert "## Baselines at equal evaluations" in section and f"{budget} evaluations a run" in section
     assert "| source | MGG |" in section and (tmp_path / "img" / "baselines_baselines.png").exists()
+    # a stopped run (baselines.partial.json only) is reported as partial, with the methods that finished
+    part = tmp_path / "stopped"
+    part.mkdir()
+    del res["tasks"]["source"]["SimpleGA"]
+    (part / "baselines.partial.json").write_text(json.dumps(res))
+    section = study.baselines_section(part)
+    assert "**Partial**" in section and "| source | CMA_ES |" in section and "SimpleGA" not in section

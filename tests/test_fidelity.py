@@ -7,6 +7,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from mjx_hexapod import analysis, evaluation, pipeline
+from mjx_hexapod import features as feat
 from mjx_hexapod.config import override
 from mjx_hexapod.genome import Chromosome
 from mjx_hexapod.store import RunStore
@@ -42,3 +43,39 @@ def test_fidelity_separates_start_luck_from_the_simulator(smoke_run):
     assert fid["source"]["fresh_starts"]["rollouts"] == 2 * 2 * exp.config.fitness.samples  # 2 gaits x 2 starts x E
     text = analysis.summary_table({"fidelity": fid})
     assert "same_starts median" in text and "converged median" in text and "[+0.0% / +0.0%]" in text
+
+
+def test_the_jumpstart_gaits_are_rebuilt_exactly_and_get_the_same_second_look(smoke_run):
+    """The initial populations rebuilt from the stored features and the run's keys, evaluated again on the
+    run's backend, reproduce the recorded generation-0 best of every target run bit for bit; their best gaits
+    then get every check but the unseen terrains, and the overall summary stays the final gaits'."""
+    out = smoke_run[0]
+    res = json.loads((out / "results.json").read_text())
+    store = RunStore.open(out)
+    exp = pipeline.Experiment(store, "native", progress=False)
+    s = exp.config.experiment.seeds
+    features = jnp.asarray(res["transfer_features"], jnp.float32)
+    assert features.shape == (s, exp.config.experiment.source_trials, feat.n_features(exp.config))
+    recorded = [row[0] for row in res["target"]["transfer"]["best"] + res["target"]["scratch"]["best"]]
+    groups, check = evaluation.initial_best(exp, features, recorded)
+    assert check["same_best"] and check["max_abs_difference"] < 1e-6, check
+    np.testing.assert_allclose(np.concatenate([groups["initial_transfer"][2], groups["initial_scratch"][2]]),
+                               recorded, rtol=0, atol=1e-6)
+    # a wrong record is reported as such, not silently accepted
+    _, bad = evaluation.initial_best(exp, features, [r + 0.5 for r in recorded])
+    assert not bad["same_best"] and abs(bad["max_abs_difference"] - 0.5) < 1e-5
+    final = {"source": ("source", Chromosome(jnp.asarray(res["best_gaits"]["source"]["postures"], jnp.float32),
+                                             jnp.asarray(res["best_gaits"]["source"]["length"], jnp.int32)),
+                        res["best_gaits"]["source"]["ga_fitness"])}
+    store.config = override(store.config, {"experiment.fidelity_starts": 1})
+    exp = pipeline.Experiment(store, "native", progress=False)
+    fid = evaluation.fidelity_checks({**final, **groups}, exp, jax.random.key(5), other_backend="native")
+    assert set(fid["initial_scratch"]) == {"same_starts", "other_backend", "converged", "fresh_starts"}
+    assert fid["overall"]["median_drop"] == float(np.median(
+        [fid["source"][c]["drop"] for c in ("other_backend", "converged")]))
+    rows = analysis.second_look_rows({"fidelity": fid}, "initial")
+    assert [r[0] for r in rows] == [analysis.SECOND_LOOK[c] for c in
+                                    ("same_starts", "fresh_starts", "other_backend", "converged")]
+    t = np.asarray(fid["initial_transfer"]["fresh_starts"]["re"])
+    sc = np.asarray(fid["initial_scratch"]["fresh_starts"]["re"])
+    np.testing.assert_allclose(rows[1][3]["mean"], (t - sc).mean(), rtol=1e-6)

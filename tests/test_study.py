@@ -71,3 +71,37 @@ def test_second_look_compares_the_re_simulated_best_gaits_pairwise():
     assert d["mean"] == pytest.approx((sum(t_re) - sum(s_re)) / 6)
     assert d["p_value"] == pytest.approx(wilcoxon(t_re, s_re, method="exact").pvalue)
     assert study.second_look_rows({"fidelity": None}) == []
+
+
+def test_a_study_continued_over_several_calls_reports_the_whole_wall_time(tmp_path, monkeypatch):
+    """An interrupted condition keeps the time it ran; the call that finishes it adds its own (hand-made
+    executions in place of the pipeline: 0.2 s interrupted, then 0.1 s to the end)."""
+    import time
+
+    from mjx_hexapod import pipeline
+
+    out = tmp_path / "study"
+    (out / "default").mkdir(parents=True)
+    (out / "default" / "config.json").write_text("{}")
+    calls = []
+
+    class Fake:
+        def execute(self):
+            calls.append(1)
+            if len(calls) == 1:
+                time.sleep(0.2)
+                raise pipeline.Interrupted("interrupted")
+            time.sleep(0.1)
+            (out / "default" / "results.json").write_text(json.dumps({"timings": {"total_s": 0.1}}))
+
+    monkeypatch.setattr(pipeline.Experiment, "resume", classmethod(lambda cls, *a, **k: Fake()))
+    base = cli.preset_config("smoke")
+    with pytest.raises(pipeline.Interrupted):
+        study.run_study(out, base, ["default"], "native", progress=False, log=lambda s: None)
+    first = json.loads((out / "study.json").read_text())["conditions"]["default"]
+    assert not first["finished"] and len(first["segments_s"]) == 1 and first["segments_s"][0] >= 0.2
+    assert study.load_results([out]) == {}  # an unfinished condition is not reported
+    index = study.run_study(out, base, ["default"], "native", progress=False, log=lambda s: None)
+    d = index["conditions"]["default"]
+    assert d["finished"] and len(d["segments_s"]) == 2 and d["wall_s"] >= 0.3
+    assert d["wall_s"] == pytest.approx(sum(d["segments_s"]), abs=1e-3)
