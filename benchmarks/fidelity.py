@@ -8,12 +8,13 @@ of RUN_DIR without writing there, re-evaluates every best gait (a) on the
 other backend, (b) with a converged solver at half the timestep, (c) from
 fresh perturbed starts and (d), for target gaits, on the unseen terrains
 (:mod:`mjx_hexapod.evaluation`), and prints the same table as the run's
-summary. ``--json`` writes the checks.
+summary. ``--json`` writes the checks; a file named ``second_look*.json`` in
+the run folder is shown by ``experiments/report.py`` beside the run's own.
 
 The jumpstart's gaits get the same look (``--groups initial``): each target
 run's initial population is rebuilt from the features the run stored
-(``transfer_features``; for runs older than that, from the best source gaits
-when ``source_trials`` is 1), evaluated with the run's keys on ``--backend``,
+(``transfer_features``; for runs older than that, from its last checkpoint,
+or from the best source gaits when ``source_trials`` is 1), evaluated with the run's keys on ``--backend``,
 compared with the recorded generation-0 best, and each run's best re-simulated.
 
     python benchmarks/fidelity.py runs/gpu-study/default --backend native --groups initial
@@ -57,7 +58,7 @@ def main():
             groups[name] = (task, g, rec["ga_fitness"])
     initial_check = None
     if a.groups in ("initial", "all") and "target" in res:
-        features = run_features(res, exp.config)
+        features = run_features(res, exp)
         recorded = [row[0] for row in res["target"]["transfer"]["best"] + res["target"]["scratch"]["best"]]
         initial, initial_check = evaluation.initial_best(exp, features, recorded)
         # the record is the GA's own generation 0: the look compares with it, not with this evaluation
@@ -68,7 +69,9 @@ def main():
         p.error(f"--groups {a.groups}: {a.run_dir} has no such gaits")
     fid = evaluation.fidelity_checks(groups, exp, jax.random.key(2024))
     print(f"run folder {a.run_dir} (backend {exp.backend})")
-    look = {"fidelity": fid, **({"initial_check": initial_check} if initial_check else {})}
+    look = {"fidelity": fid, "backend": exp.backend,
+            "command": "python benchmarks/fidelity.py " + " ".join(sys.argv[1:]),
+            **({"initial_check": initial_check} if initial_check else {})}
     print(analysis.summary_table(look))
     o = fid["overall"]
     print(f"overall (other backend and converged solver): median drop {o['median_drop']:+.1%}, "
@@ -80,15 +83,20 @@ def main():
     return 0
 
 
-def run_features(res: dict, config):
-    """The features the run built its transferred individuals from: stored, or (one source trial, or the
-    tripod) recomputed from the best source gaits."""
+def run_features(res: dict, exp):
+    """The features the run built its transferred individuals from: stored in results.json, else in the
+    run's last checkpoint (read only), else (one source trial, or the tripod) recomputed from the best
+    source gaits."""
     if "transfer_features" in res:
         return jnp.asarray(res["transfer_features"], jnp.float32)
-    e = config.experiment
-    if e.source_trials != 1 and config.transfer.source != "tripod":
-        sys.exit(f"the run stores no transfer_features and has source_trials = "
-                 f"{e.source_trials}: its initial populations cannot be rebuilt from the best gaits alone")
+    if (exp.out / "checkpoints").exists():
+        found = exp.store.restore_latest([exp._template(1)], log=lambda line: None)
+        if found is not None and "features" in found[1]:
+            return jnp.asarray(found[1]["features"], jnp.float32)
+    config = exp.config
+    if config.experiment.source_trials != 1 and config.transfer.source != "tripod":
+        sys.exit(f"{exp.out}: no transfer_features in results.json, no checkpoint with them, and "
+                 f"source_trials = {config.experiment.source_trials}: the initial populations cannot be rebuilt")
     rec = res["best_gaits"]["source"]
     best = Chromosome(jnp.asarray(rec["postures"], jnp.float32), jnp.asarray(rec["length"], jnp.int32))
     return pipeline.knowledge_features(best, config)

@@ -135,8 +135,10 @@ def fidelity_checks(groups: dict, experiment, key, other_backend: str | None = N
     out: dict = {}
     other = other_backend or ("native" if experiment.backend == "mjx" else "mjx")
     conv_cfg = converged_config(cfg)
-    for gi, (name, (task_name, gaits, ga)) in enumerate(groups.items()):
-        k = jax.random.fold_in(key, gi)
+    for name, (task_name, gaits, ga) in groups.items():
+        # one key per task: every group of a task is simulated from the same starts (common random numbers),
+        # so transfer and scratch gaits compared seed by seed differ only by the gaits, as in the GA
+        k = jax.random.fold_in(key, 0 if task_name == "source" else 1)
         ga = np.asarray(ga, float)
         res = {}
         # the run's own physics and the two other physics from the same new starts: the drop of the other

@@ -108,10 +108,21 @@ def load_results(folders) -> dict:
             for name, meta in json.loads((f / "study.json").read_text())["conditions"].items():
                 if not (f / meta["folder"] / "results.json").exists():
                     continue  # not finished yet (an interrupted study)
-                out[f"{f.name}/{name}"] = json.loads((f / meta["folder"] / "results.json").read_text())
+                out[f"{f.name}/{name}"] = _with_looks(f / meta["folder"])
         else:
-            out[f.name] = json.loads((f / "results.json").read_text())
+            out[f.name] = _with_looks(f)
     return out
+
+
+def _with_looks(folder: Path) -> dict:
+    """A run's results, with the post-hoc second looks kept beside it (``second_look*.json``, written by
+    ``benchmarks/fidelity.py --json``) under ``"_posthoc_looks"``."""
+    res = json.loads((folder / "results.json").read_text())
+    looks = {p.name: json.loads(p.read_text()) for p in sorted(folder.glob("second_look*.json"))}
+    looks = {k: v for k, v in looks.items() if isinstance(v, dict) and "fidelity" in v}
+    if looks:
+        res["_posthoc_looks"] = looks
+    return res
 
 
 def three_posture_share(res: dict, generation: int = -1) -> float:
@@ -176,6 +187,33 @@ def fidelity_line(res: dict) -> str:
             f"worst {100 * o['worst_drop']:+.1f}%, {o['failed_gaits']} gaits with a failed rollout")
 
 
+LOOK_TEXT = {"final": "final best target gaits (each seed's best with transfer against its best without: the "
+                      "asymptotic comparison)",
+             "initial": "initial populations' best target gaits (the jumpstart), the populations rebuilt and "
+                        "evaluated again as at generation 0"}
+
+
+def second_look_tables(res: dict, rows: dict) -> list:
+    """Markdown tables of :func:`second_look_rows` (``rows = {"final" | "initial": rows}``) of ``res``."""
+    lines = []
+    for which, what in LOOK_TEXT.items():
+        second = rows.get(which)
+        if not second:
+            continue
+        # every check of a group records the same GA fitness
+        gt, gs = (np.asarray(next(iter(res["fidelity"][g].values()))["ga"], float) for g in SECOND_LOOK_GROUPS[which])
+        lines += [f"Second look at the {what}; GA fitness {gt.mean():.3f} against {gs.mean():.3f}, difference "
+                  f"{(gt - gs).mean():+.3f}; re-simulated:", "",
+                  "| re-simulated with | transfer | scratch | difference [95% CI], r, p (floor) |",
+                  "|---|---:|---:|---|"]
+        for look, t, sc, d in second:
+            lines.append(f"| {look} | {t:.3f} | {sc:.3f} | {d['mean']:+.3f} [{d['ci95'][0]:+.3f}, "
+                         f"{d['ci95'][1]:+.3f}], r = {d['effect_size']:+.2f}, p = {d['p_value']:.3g} "
+                         f"({d['min_p']:.3g}) |")
+        lines.append("")
+    return lines
+
+
 def results_markdown(results: dict, figures_dir: Path | None = None, title: str = "Results") -> str:
     """``docs/results.md`` from ``{label: results dict}`` (see :func:`load_results`)."""
     lines = [f"# {title}", "",
@@ -198,25 +236,15 @@ def results_markdown(results: dict, figures_dir: Path | None = None, title: str 
         for claim, ours, holds in claim_rows(res):
             lines.append(f"| {claim} | {ours} | {holds} |")
         lines.append("")
-        for which, what in (("final", "final best target gaits (each seed's best with transfer against its best "
-                                      "without: the asymptotic comparison)"),
-                            ("initial", "initial populations' best target gaits (the jumpstart), the populations "
-                                        "rebuilt and evaluated again as at generation 0")):
-            second = second_looks[label][which]
-            if not second:
-                continue
-            # every check of a group records the same GA fitness
-            gt, gs = (np.asarray(next(iter(res["fidelity"][g].values()))["ga"], float)
-                      for g in SECOND_LOOK_GROUPS[which])
-            lines += [f"Second look at the {what}; GA fitness {gt.mean():.3f} against {gs.mean():.3f}, difference "
-                      f"{(gt - gs).mean():+.3f}; re-simulated:", "",
-                      "| re-simulated with | transfer | scratch | difference [95% CI], r, p (floor) |",
-                      "|---|---:|---:|---|"]
-            for look, t, sc, d in second:
-                lines.append(f"| {look} | {t:.3f} | {sc:.3f} | {d['mean']:+.3f} [{d['ci95'][0]:+.3f}, "
-                             f"{d['ci95'][1]:+.3f}], r = {d['effect_size']:+.2f}, p = {d['p_value']:.3g} "
-                             f"({d['min_p']:.3g}) |")
-            lines.append("")
+        lines += second_look_tables(res, second_looks[label])
+        for name, look in res.get("_posthoc_looks", {}).items():
+            ic = look.get("initial_check") or {}
+            lines += [f"Post-hoc second look `{name}` (`{look.get('command', 'benchmarks/fidelity.py')}`, "
+                      f"backend {look.get('backend', '?')}; \"run's physics\" below means that backend"
+                      + (f"; the initial populations rebuilt there give bests within "
+                         f"{ic['max_abs_difference']:.2g} of the recorded generation 0" if "max_abs_difference" in ic
+                         else "") + "):", ""]
+            lines += second_look_tables(look, {w: second_look_rows(look, w) for w in ("final", "initial")})
     studies: dict = {}  # {study folder: {condition: label}}, one ablation table each
     for k in results:
         if "/" in k:
@@ -235,18 +263,25 @@ def results_markdown(results: dict, figures_dir: Path | None = None, title: str 
             m = res["metrics"]
             cell = lambda k: f"{m[k]['mean']:+.3g} (p {m[k]['p_holm']:.2g})"
             looks = []
+            posthoc = res.get("_posthoc_looks", {})
+            best_look = {w: second_look_rows(posthoc[max(posthoc)], w) for w in ("final", "initial")} \
+                if posthoc else second_looks[label]  # a post-hoc look (shared starts) where there is one
+            mark = " *" if res.get("fidelity") and not posthoc and "initial_check" not in res else ""
             for which in ("final", "initial"):
-                again = {check: d for check, _, _, d in second_looks[label][which]}
+                again = {check: d for check, _, _, d in best_look[which]}
                 looks.append(" / ".join(f"{again[SECOND_LOOK[c]]['mean']:+.2f} (p {again[SECOND_LOOK[c]]['p_value']:.2g})"
                                         if SECOND_LOOK[c] in again else "-"
                                         for c in ("same_starts", "other_backend", "converged")))
-            lines.append(f"| {name} | {100 * three_posture_share(res):.0f}% | {cell('jumpstart')} | "
+            lines.append(f"| {name}{mark} | {100 * three_posture_share(res):.0f}% | {cell('jumpstart')} | "
                          f"{cell('time_to_threshold')} | {cell('asymptotic')} | {cell('area_ratio')} | "
                          f"{looks[0]} | {looks[1]} |")
         lines += ["", "Holm-corrected p in the transfer measures' columns; the next-to-last column is the asymptotic "
                   "comparison again on the final best gaits simulated anew, the last the jumpstart again on the "
                   "initial populations' best gaits (transfer - scratch, uncorrected p), as in each condition's "
-                  "second-look tables; - where the run predates the initial-best look.", ""]
+                  "second-look tables; - where the run predates the initial-best look. Where a condition has a post-hoc "
+                  "look (`second_look*.json`, shared starts) the columns show it; * marks a condition whose only "
+                  "look is the run's own from before 2026-12-15, when the transfer and scratch gaits were "
+                  "re-simulated from different starts (start noise in the difference: see `share0`).", ""]
     if figures_dir is not None:
         lines += figures(results, Path(figures_dir))
     return "\n".join(lines) + "\n"

@@ -69,13 +69,15 @@ def test_the_jumpstart_gaits_are_rebuilt_exactly_and_get_the_same_second_look(sm
                         res["best_gaits"]["source"]["ga_fitness"])}
     store.config = override(store.config, {"experiment.fidelity_starts": 1})
     exp = pipeline.Experiment(store, "native", progress=False)
-    fid = evaluation.fidelity_checks({**final, **groups}, exp, jax.random.key(5), other_backend="native")
+    # the scratch runs' initial best twice: both groups see the same starts, so every re-simulated
+    # difference is exactly 0 (a look that drew other starts per group would report start noise as an effect)
+    same = {"initial_transfer": groups["initial_scratch"], "initial_scratch": groups["initial_scratch"]}
+    fid = evaluation.fidelity_checks({**final, **same}, exp, jax.random.key(5), other_backend="native")
     assert set(fid["initial_scratch"]) == {"same_starts", "other_backend", "converged", "fresh_starts"}
     assert fid["overall"]["median_drop"] == float(np.median(
         [fid["source"][c]["drop"] for c in ("other_backend", "converged")]))
     rows = analysis.second_look_rows({"fidelity": fid}, "initial")
     assert [r[0] for r in rows] == [analysis.SECOND_LOOK[c] for c in
                                     ("same_starts", "fresh_starts", "other_backend", "converged")]
-    t = np.asarray(fid["initial_transfer"]["fresh_starts"]["re"])
-    sc = np.asarray(fid["initial_scratch"]["fresh_starts"]["re"])
-    np.testing.assert_allclose(rows[1][3]["mean"], (t - sc).mean(), rtol=1e-6)
+    for _, t, sc, d in rows:
+        assert t == sc and d["mean"] == 0.0

@@ -27,6 +27,18 @@ def test_study_continues_runs_one_condition_and_reports(smoke_run, tmp_path):
     assert "| the paper says | we measure | holds here? |" in text and "## Ablations" in text
     assert "study/share0" in text and "Fig. 11: 3-posture individuals" in text
     assert len(list((tmp_path / "img").glob("*.png"))) == 4
+    # a post-hoc look kept beside a run (benchmarks/fidelity.py --json RUN/second_look*.json) is reported with it,
+    # and the ablation table takes its numbers: hand-made, transfer 0.5 better on the final, 1.0 on the initial gaits
+    rec = lambda re: {"ga": [3.0, 3.0], "re": re}
+    look = {"backend": "native", "command": "python benchmarks/fidelity.py hand-made",
+            "fidelity": {g: {"same_starts": rec(re)} for g, re in
+                         (("target_transfer", [2.5, 2.6]), ("target_scratch", [2.0, 2.1]),
+                          ("initial_transfer", [2.0, 2.2]), ("initial_scratch", [1.0, 1.2]))}}
+    (out / "share0" / "second_look_hand.json").write_text(json.dumps(look))
+    text = study.results_markdown(study.load_results([out]))
+    assert "Post-hoc second look `second_look_hand.json` (`python benchmarks/fidelity.py hand-made`" in text
+    row = next(line for line in text.splitlines() if line.startswith("| share0 |"))
+    assert row.endswith("| +0.50 (p 0.5) / - / - | +1.00 (p 0.5) / - / - |"), row
 
 
 @pytest.mark.slow
