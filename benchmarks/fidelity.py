@@ -14,8 +14,9 @@ the run folder is shown by ``experiments/report.py`` beside the run's own.
 The jumpstart's gaits get the same look (``--groups initial``): each target
 run's initial population is rebuilt from the features the run stored
 (``transfer_features``; for runs older than that, from its last checkpoint,
-or from the best source gaits when ``source_trials`` is 1), evaluated with the run's keys on ``--backend``,
-compared with the recorded generation-0 best, and each run's best re-simulated.
+or from the best source gaits when ``source_trials`` is 1), evaluated with the
+run's keys on ``--backend``, compared with the recorded generation-0 best, and
+each run's best re-simulated.
 
     python benchmarks/fidelity.py runs/gpu-study/default --backend native --groups initial
 """
@@ -28,7 +29,6 @@ from pathlib import Path
 import mjx_hexapod  # noqa: F401  (CPU hang guard before jax)
 import jax
 import jax.numpy as jnp
-import numpy as np
 
 from mjx_hexapod import analysis, evaluation, pipeline
 from mjx_hexapod.config import override
@@ -60,11 +60,8 @@ def main():
     if a.groups in ("initial", "all") and "target" in res:
         features = run_features(res, exp)
         recorded = [row[0] for row in res["target"]["transfer"]["best"] + res["target"]["scratch"]["best"]]
-        initial, initial_check = evaluation.initial_best(exp, features, recorded)
-        # the record is the GA's own generation 0: the look compares with it, not with this evaluation
-        groups.update({n: (t, g, np.asarray(initial_check["recorded"])[sl]) for (n, (t, g, _)), sl in
-                       zip(initial.items(), (slice(0, exp.config.experiment.seeds),
-                                             slice(exp.config.experiment.seeds, None)))})
+        initial, initial_check = evaluation.initial_best(exp, features, recorded)  # GA fitness: the record
+        groups.update(initial)
     if not groups:
         p.error(f"--groups {a.groups}: {a.run_dir} has no such gaits")
     fid = evaluation.fidelity_checks(groups, exp, jax.random.key(2024))

@@ -119,16 +119,18 @@ class PackedEvaluator:
         return result
 
 
-def fidelity_checks(groups: dict, experiment, key, other_backend: str | None = None,
-                    unseen: tuple = ("target_transfer", "target_scratch")) -> dict:
+FINAL_GROUPS = ("source", "target_transfer", "target_scratch")  # the best gaits at the end of a run
+
+
+def fidelity_checks(groups: dict, experiment, key, other_backend: str | None = None) -> dict:
     """The second look at every group of best gaits.
 
     ``groups``: ``{name: (task name, Chromosome[G], ga_fitness[G])}`` with task
     name "source" or "target". Returns ``{name: {check: summary}}`` plus an
     ``"overall"`` summary of the backend and converged checks. ``other_backend``:
-    the backend of the ``other_backend`` check (default: the one the run did not use). ``unseen``: the
-    groups also simulated on the unseen terrains. The ``"overall"`` summary covers the final best gaits
-    (source and target) only.
+    the backend of the ``other_backend`` check (default: the one the run did not use). Only the final
+    target gaits (:data:`FINAL_GROUPS`) go on the unseen terrains, and the ``"overall"`` summary covers the
+    final gaits (all groups where there are none).
     """
     cfg = experiment.config
     e = cfg.experiment
@@ -166,7 +168,7 @@ def fidelity_checks(groups: dict, experiment, key, other_backend: str | None = N
         res["fresh_starts"] = {**_summary(ga, fresh.total.mean(1), fresh.failures.sum(1),
                                           fresh.total.size * cfg.fitness.samples, fresh.distance.mean(1), cfg),
                                "causes": _causes(fresh), "starts": e.fidelity_starts}
-        if task_name == "target" and name in unseen and e.generalisation_terrains > 0:
+        if task_name == "target" and name in FINAL_GROUPS and e.generalisation_terrains > 0:
             rows = []
             for j, ts in enumerate(terrain_seeds(cfg)):
                 rows.append(packed(experiment.task("target", terrain_seed=ts), gaits, e.fidelity_starts,
@@ -178,7 +180,7 @@ def fidelity_checks(groups: dict, experiment, key, other_backend: str | None = N
                 "per_terrain": total.tolist(), "terrain_seeds": terrain_seeds(cfg),
                 "causes": {c: int(sum(np.sum(getattr(r, c)) for r in rows)) for c in CAUSES}}
         out[name] = res
-    final = [n for n in out if not n.startswith("initial_")] or list(out)
+    final = [n for n in out if n in FINAL_GROUPS] or list(out)
     drops = np.concatenate([np.asarray(out[n][c]["drop"]) for n in final for c in ("other_backend", "converged")])
     fails = sum(out[n][c]["failed_gaits"] for n in final for c in ("other_backend", "converged"))
     sim = np.concatenate([np.asarray(out[n][c]["vs_same_starts"]["drop"]) for n in final
@@ -247,35 +249,29 @@ def best_gaits(experiment) -> dict:
 def initial_best(experiment, features=None, recorded=None) -> tuple[dict, dict]:
     """The best gait of each target run's initial population, the gaits the jumpstart compares.
 
-    Rebuilds the initial populations (:func:`~mjx_hexapod.pipeline.target_populations` from ``features``,
-    default ``experiment.features``) and evaluates them with the run's own keys and program, as at
-    generation 0. Returns ``(groups, check)``: ``groups`` = ``{"initial_transfer" | "initial_scratch":
-    ("target", Chromosome[S], fitness[S])}`` with the fitness of this evaluation, and ``check`` = how far
-    its best per run lies from ``recorded`` (default: the run's generation-0 history), 0 when the run's
-    own backend and program reproduce the record.
+    Rebuilds and evaluates generation 0 again (:meth:`~mjx_hexapod.pipeline.Experiment.initial_evaluation`,
+    from ``features``, default the run's). Returns ``(groups, check)``: ``groups`` = ``{"initial_transfer" |
+    "initial_scratch": ("target", Chromosome[S], GA fitness[S])}``, the GA fitness being ``recorded``
+    (default: the run's generation-0 history) where there is one, else this evaluation; ``check`` = how far
+    this evaluation's best per run lies from the record (0 when the run's own backend reproduces it).
     """
-    from mjx_hexapod import evolution, pipeline
-
-    cfg = experiment.config
-    s = cfg.experiment.seeds
-    keys, pop = pipeline.target_populations(experiment.features if features is None else features, cfg)
-    _, pop, k_eval = evolution.initial_keys(keys, cfg, pop)
-    fit = experiment.packed("target").evaluate_runs(experiment.task("target"), pop, k_eval,
-                                                    jnp.float32(cfg.fitness.samples > 1))
+    s = experiment.config.experiment.seeds
+    _, pop, fit = experiment.initial_evaluation("target", features)
     total = np.asarray(fit.total)  # [2 S, P]
-    i = total.argmax(1)
-    best = jax.tree.map(lambda x: np.asarray(x)[np.arange(2 * s), i], pop)
+    best = jax.tree.map(lambda x: np.asarray(x)[np.arange(2 * s), total.argmax(1)], pop)
     fmax = total.max(1)
     if recorded is None and experiment.history.get("target") is not None:
-        recorded = np.asarray(experiment.history["target"]["best"][0])
+        recorded = experiment.history["target"]["best"][0]
     check = {"backend": experiment.backend}
     if recorded is not None:
-        diff = np.abs(fmax - np.asarray(recorded, float))
-        check.update(recorded=[float(x) for x in recorded], max_abs_difference=float(diff.max()),
+        recorded = np.asarray(recorded, float)
+        diff = np.abs(fmax - recorded)
+        check.update(recorded=recorded.tolist(), max_abs_difference=float(diff.max()),
                      same_best=bool(diff.max() <= 1e-5 * max(1.0, float(np.abs(fmax).max()))))
+    ga = fmax if recorded is None else recorded
     take = lambda sl: jax.tree.map(lambda x: x[sl], best)
-    groups = {"initial_transfer": ("target", take(slice(0, s)), fmax[:s]),
-              "initial_scratch": ("target", take(slice(s, 2 * s)), fmax[s:])}
+    groups = {"initial_transfer": ("target", take(slice(0, s)), ga[:s]),
+              "initial_scratch": ("target", take(slice(s, 2 * s)), ga[s:])}
     return groups, check
 
 

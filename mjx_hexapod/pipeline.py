@@ -325,14 +325,8 @@ class Experiment:
 
     # ---------------------------------------------------------- execution
     def _init_task(self, name: str) -> None:
-        task = self.task(name)
-        if name == "source":
-            keys, pop = source_populations(self.config)
-        else:
-            keys, pop = target_populations(self.features, self.config)
         t0 = time.time()
-        k_run, pop, k_eval = evolution.initial_keys(keys, self.config, pop)
-        fit = self.packed(name).evaluate_runs(task, pop, k_eval, jnp.float32(self.config.fitness.samples > 1))
+        k_run, pop, fit = self.initial_evaluation(name)
         state = evolution.init_from_fitness(k_run, pop, fit, self.config)
         hist = {}
         for k, spec in history_template(name, self.config, self.generations[name]).items():
@@ -344,6 +338,19 @@ class Experiment:
         self.states[name], self.history[name] = state, hist
         self.timings[f"{name}_init_s"] = round(time.time() - t0, 3)
         self._write_row(name, 0)
+
+    def initial_evaluation(self, name: str, features=None):
+        """``(run keys, populations [R, P], Fitness [R, P])`` of the task's generation 0: the populations
+        built from the run's keys (target: from ``features``, default the run's) and evaluated with its
+        program. Called again after the run, it rebuilds what generation 0 saw (the jumpstart's second look)."""
+        if name == "source":
+            keys, pop = source_populations(self.config)
+        else:
+            keys, pop = target_populations(self.features if features is None else features, self.config)
+        k_run, pop, k_eval = evolution.initial_keys(keys, self.config, pop)
+        fit = self.packed(name).evaluate_runs(self.task(name), pop, k_eval,
+                                              jnp.float32(self.config.fitness.samples > 1))
+        return k_run, pop, fit
 
     def _write_row(self, name: str, gen: int) -> None:
         h = self.history[name]
