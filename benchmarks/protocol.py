@@ -77,7 +77,8 @@ def stages(exp, t_begin, t_end, sampler):
         steady = sum(c["seconds"] for c in rest)
         gens = sum(c["generations"] for c in rest)
         runs = (cfg.experiment.seeds * cfg.experiment.source_trials) if task == "source" else 2 * cfg.experiment.seeds
-        rollouts = runs * cfg.mgg.families * cfg.mgg.offspring * cfg.fitness.samples
+        evaluated = cfg.mgg.offspring + (2 if cfg.mgg.reevaluate else 0)  # children and re-evaluated parents
+        rollouts = runs * cfg.mgg.families * evaluated * cfg.fitness.samples
         out[task] = {"init_s": exp.timings.get(f"{task}_init_s"), "first_chunk_s": first["seconds"],
                      "first_chunk_generations": first["generations"], "steady_s": round(steady, 3),
                      "steady_generations": gens, "seconds_per_generation": steady / gens if gens else None,

@@ -2,6 +2,7 @@
 
     python experiments/baselines.py --preset quick --out runs/baselines             # CPU, minutes
     python experiments/baselines.py --preset study --seeds 5 --out runs/baselines   # a GPU: the paper's budget
+    python experiments/baselines.py --merge runs/b-source runs/b-target --out runs/b   # one table from two calls
 
 Every method: the same HexapodTask, fitness, runs (seeds x source trials) and
 evaluations per run (MGG's: population + generations x families x offspring).
@@ -10,6 +11,8 @@ The evosax strategies (CMA_ES, SimpleGA, Open_ES by default) search a fixed
 from scratch (no transfer) on both tasks. Writes baselines.json, a Markdown
 table (baselines.md) and a figure of best fitness against evaluations with
 95% bands (baselines.png). Needs the optional extra: pip install -e ".[baselines]".
+--merge joins the folders of separate calls of the same comparison (each
+with its own --tasks) into one new folder, without simulating anything.
 """
 
 import json
@@ -27,7 +30,11 @@ def main(argv=None) -> int:
     parser.add_argument("--strategies", nargs="+", default=list(baselines.STRATEGIES))
     parser.add_argument("--tasks", nargs="+", default=["source", "target"], choices=["source", "target"])
     parser.add_argument("--postures", type=int, default=3, help="postures of the fixed-length genome (3..6)")
+    parser.add_argument("--merge", type=Path, nargs="+", default=None, metavar="FOLDER",
+                        help="join the baselines.json of these folders (same comparison, other tasks) into --out")
     args = parser.parse_args(argv)
+    if args.merge:
+        return merge(args.merge, Path(args.out) if args.out else None)
     try:
         config = cli.config_from_args(args)
         out = Path(args.out) if args.out else Path("runs") / "baselines"
@@ -45,13 +52,34 @@ def main(argv=None) -> int:
     res = baselines.compare(config, args.strategies, args.tasks, config.experiment.backend, args.postures,
                             log=lambda m: print(m, flush=True), partial=partial)
     res["config"] = config.to_dict()
+    write(out, res)
+    (out / "baselines.partial.json").unlink(missing_ok=True)
+    return 0
+
+
+def write(out: Path, res: dict) -> None:
     (out / "baselines.json").write_text(json.dumps(res))
     (out / "baselines.md").write_text(baselines.table(res) + "\n")
     fig = baselines.figure(res)
     fig.savefig(out / "baselines.png", dpi=110)
-    (out / "baselines.partial.json").unlink(missing_ok=True)
     print(baselines.table(res))
     print(f"results: {out}")
+
+
+def merge(folders: list[Path], out: Path | None) -> int:
+    if out is None:
+        cli.fail("--merge needs --out: the new folder the joined results go to")
+    try:
+        check_new_folder(out)
+        missing = [str(f) for f in folders if not (f / "baselines.json").exists()]
+        if missing:
+            raise RunFolderError(f"--merge: no baselines.json (a finished run) in {', '.join(missing)}")
+        res = baselines.merge([json.loads((f / "baselines.json").read_text()) for f in folders])
+    except (RunFolderError, ValueError) as err:
+        cli.fail(str(err))
+    out.mkdir(parents=True, exist_ok=True)
+    res["merged_from"] = [str(f) for f in folders]
+    write(out, res)
     return 0
 
 

@@ -172,6 +172,30 @@ def _row(best, evals, seconds: float, task: HexapodTask, reference: HexapodTask,
             "final_converged_look": metrics.summary(conv)}
 
 
+def merge(parts: list[dict]) -> dict:
+    """Results of separate calls of the same comparison (e.g. ``--tasks source`` and ``--tasks target``, run
+    one after the other on a machine with a time limit per command) as one result.
+
+    The parts must agree on everything but their tasks: budget, runs, postures and the whole config;
+    a task may appear in one part only. A disagreement raises ``ValueError`` naming the field."""
+    if not parts:
+        raise ValueError("merge: no results given")
+    first = parts[0]
+    out = {k: v for k, v in first.items() if k != "tasks"}
+    out["tasks"] = {}
+    for i, part in enumerate(parts):
+        for key in ("budget", "runs", "postures", "config"):
+            if part.get(key) != first.get(key):
+                detail = "" if key == "config" else f": {part.get(key)!r} against {first.get(key)!r}"
+                raise ValueError(f"merge: part {i} differs from part 0 in {key!r}{detail}; only results of the "
+                                 "same comparison (same config, seeds, budget and genome) can be merged")
+        for task, rows in part["tasks"].items():
+            if task in out["tasks"]:
+                raise ValueError(f"merge: task {task!r} is in more than one part (part {i}); each task once")
+            out["tasks"][task] = rows
+    return out
+
+
 def table(res: dict) -> str:
     lines = [f"| task | method | best seen f (mean, 95% CI over {res['runs']} runs) | that solution re-evaluated "
              "from 8 x E new starts | and natively with the converged solver at dt/2 (2 x E new starts) "

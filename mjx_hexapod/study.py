@@ -327,7 +327,9 @@ def baselines_section(folder, figures_dir: Path | None = None) -> str:
              f"{e.get('source_trials', '?')} trials), {res['budget']} evaluations a run, the same task, fitness "
              "and run seeds for every method; best fitness seen so far, and the solution behind it re-evaluated."
              + ("" if done else " **Partial**: the run was stopped before every method had finished "
-                "(`baselines.partial.json`); the rows are the methods that had."),
+                "(`baselines.partial.json`); the rows are the methods that had.")
+             + (f" Joined from {len(res['merged_from'])} calls of the same comparison (`experiments/baselines.py "
+                "--merge`), each with its own tasks." if res.get("merged_from") else ""),
              "", baselines.table(res), ""]
     if figures_dir is not None and (folder / "baselines.png").exists():
         Path(figures_dir).mkdir(parents=True, exist_ok=True)

@@ -21,6 +21,24 @@ def test_budget_is_mggs_evaluations_per_run():
     assert baselines.budget(plain) == 20 + 7 * 3 * 4
 
 
+def _part(tasks, budget=26, config=None):
+    row = {"best": [[1.0, 2.0]], "evaluations": [20, budget], "final": None}
+    return {"budget": budget, "runs": 1, "postures": 3, "config": config or {"experiment": {"seeds": 1}},
+            "tasks": {t: {"MGG": dict(row), "CMA_ES": dict(row)} for t in tasks}}
+
+
+def test_merge_joins_the_tasks_of_separate_calls_and_refuses_other_comparisons():
+    merged = baselines.merge([_part(["source"]), _part(["target"])])
+    assert list(merged["tasks"]) == ["source", "target"] and merged["budget"] == 26
+    assert merged["tasks"]["target"] == _part(["target"])["tasks"]["target"]
+    with pytest.raises(ValueError, match="'budget': 30 against 26"):
+        baselines.merge([_part(["source"]), _part(["target"], budget=30)])
+    with pytest.raises(ValueError, match="'config'"):
+        baselines.merge([_part(["source"]), _part(["target"], config={"experiment": {"seeds": 2}})])
+    with pytest.raises(ValueError, match="task 'source' is in more than one part"):
+        baselines.merge([_part(["source"]), _part(["source", "target"])])
+
+
 def test_script_runs_mgg_and_evosax_at_equal_evaluations(tmp_path):
     pytest.importorskip("evosax")
     from conftest import script_env
@@ -70,3 +88,18 @@ def test_script_runs_mgg_and_evosax_at_equal_evaluations(tmp_path):
     (part / "baselines.partial.json").write_text(json.dumps(res))
     section = study.baselines_section(part)
     assert "**Partial**" in section and "| source | CMA_ES |" in section and "SimpleGA" not in section
+    # two calls' folders joined by --merge into a new one (no simulation); an existing folder is refused
+    src, tgt = tmp_path / "src", tmp_path / "tgt"
+    for folder, task in ((src, "source"), (tgt, "target")):
+        folder.mkdir()
+        (folder / "baselines.json").write_text(json.dumps({**res, "tasks": {task: res["tasks"]["source"]}}))
+    merge = [sys.executable, str(ROOT / "experiments" / "baselines.py"), "--merge", str(src), str(tgt), "--out"]
+    p = subprocess.run(merge + [str(tmp_path / "joined")], capture_output=True, text=True, timeout=120,
+                       env=script_env(), cwd=ROOT)
+    assert p.returncode == 0, p.stderr[-3000:]
+    joined = json.loads((tmp_path / "joined" / "baselines.json").read_text())
+    assert list(joined["tasks"]) == ["source", "target"] and joined["merged_from"] == [str(src), str(tgt)]
+    assert "| target | CMA_ES |" in (tmp_path / "joined" / "baselines.md").read_text()
+    assert "Joined from 2 calls" in study.baselines_section(tmp_path / "joined")
+    p = subprocess.run(merge + [str(src)], capture_output=True, text=True, timeout=120, env=script_env(), cwd=ROOT)
+    assert p.returncode == 2 and "refusing to overwrite" in p.stderr
