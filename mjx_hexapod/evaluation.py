@@ -147,11 +147,18 @@ def fidelity_checks(groups: dict, experiment, key, other_backend: str | None = N
         # backend and of the converged solver against ``same_starts`` is what the simulator changes; the drop
         # of ``same_starts`` against the GA fitness is what the starts change (the GA kept lucky draws)
         k_same = jax.random.fold_in(k, 0)
+        packed = experiment.packed(task_name)
         base = None
         for check, task in (("same_starts", experiment.task(task_name)),
                             ("other_backend", experiment.task(task_name, backend=other)),
                             ("converged", experiment.task(task_name, backend="native", config=conv_cfg))):
-            fit = task.evaluate(gaits, k_same)
+            if check == "same_starts" and task.backend == "mjx":
+                # the run's own MJX program of the population's shape: no compilation for a new number of
+                # gaits. Its one copy runs with key fold_in(k_same, 0); the starts depend on the key only
+                # (every gait of a call shares them), so the other checks use that key and see the same starts
+                fit = jax.tree.map(lambda x: x[:, 0], packed(task, gaits, 1, k_same))
+            else:
+                fit = task.evaluate(gaits, jax.random.fold_in(k_same, 0))
             total = np.asarray(fit.total)
             res[check] = {**_summary(ga, total, np.asarray(fit.failures), len(ga) * cfg.fitness.samples),
                           "causes": _causes(fit), "backend": task.backend}
@@ -163,7 +170,6 @@ def fidelity_checks(groups: dict, experiment, key, other_backend: str | None = N
                                               "worst_drop": float(np.max(vs))},
                               timestep=task.config.control.timestep,
                               solver_iterations=task.config.control.solver_iterations)
-        packed = experiment.packed(task_name)
         fresh = packed(experiment.task(task_name), gaits, e.fidelity_starts, jax.random.fold_in(k, 2))
         res["fresh_starts"] = {**_summary(ga, fresh.total.mean(1), fresh.failures.sum(1),
                                           fresh.total.size * cfg.fitness.samples, fresh.distance.mean(1), cfg),

@@ -331,9 +331,12 @@ def baselines_section(folder, figures_dir: Path | None = None) -> str:
              + (f" Joined from {len(res['merged_from'])} calls of the same comparison (`experiments/baselines.py "
                 "--merge`), each with its own tasks." if res.get("merged_from") else ""),
              "", baselines.table(res), ""]
-    if figures_dir is not None and (folder / "baselines.png").exists():
+    if figures_dir is not None:
         Path(figures_dir).mkdir(parents=True, exist_ok=True)
         name = f"baselines_{folder.name}.png"
-        shutil.copy(folder / "baselines.png", Path(figures_dir) / name)
+        if (folder / "baselines.png").exists():
+            shutil.copy(folder / "baselines.png", Path(figures_dir) / name)
+        else:  # a folder kept without its figure (docs/data): drawn again from the curves
+            baselines.figure(res).savefig(Path(figures_dir) / name, dpi=110)
         lines += [f"![{name}](img/{name})", ""]
     return "\n".join(lines)

@@ -101,5 +101,8 @@ def test_script_runs_mgg_and_evosax_at_equal_evaluations(tmp_path):
     assert list(joined["tasks"]) == ["source", "target"] and joined["merged_from"] == [str(src), str(tgt)]
     assert "| target | CMA_ES |" in (tmp_path / "joined" / "baselines.md").read_text()
     assert "Joined from 2 calls" in study.baselines_section(tmp_path / "joined")
+    (tmp_path / "joined" / "baselines.png").unlink()  # kept without its figure: drawn again from the curves
+    assert "baselines_joined.png" in study.baselines_section(tmp_path / "joined", tmp_path / "img2")
+    assert (tmp_path / "img2" / "baselines_joined.png").stat().st_size > 10_000
     p = subprocess.run(merge + [str(src)], capture_output=True, text=True, timeout=120, env=script_env(), cwd=ROOT)
     assert p.returncode == 2 and "refusing to overwrite" in p.stderr

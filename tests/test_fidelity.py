@@ -81,3 +81,22 @@ def test_the_jumpstart_gaits_are_rebuilt_exactly_and_get_the_same_second_look(sm
                                     ("same_starts", "fresh_starts", "other_backend", "converged")]
     for _, t, sc, d in rows:
         assert t == sc and d["mean"] == 0.0
+
+
+def test_a_packed_copy_sees_the_starts_of_a_plain_call_with_its_key(smoke_run):
+    """On an MJX run the same-starts check goes through the run's packed program (no compilation for a new
+    number of gaits) and the other checks call ``task.evaluate`` with ``fold_in(key, 0)``: they are compared
+    start for start only if a packed copy and that plain call draw the same starts. Native is deterministic, so
+    the two must agree bit for bit, whatever the gaits' places in the padded rows."""
+    out = smoke_run[0]
+    res = json.loads((out / "results.json").read_text())
+    exp = pipeline.Experiment(RunStore.open(out), "native", progress=False)
+    rec = res["best_gaits"]["target_scratch"]
+    gaits = Chromosome(jnp.asarray(rec["postures"], jnp.float32), jnp.asarray(rec["length"], jnp.int32))
+    key = jax.random.key(11)
+    task = exp.task("target")
+    packed = exp.packed("target")(task, gaits, 1, key)
+    plain = task.evaluate(gaits, jax.random.fold_in(key, 0))
+    np.testing.assert_array_equal(np.asarray(packed.total)[:, 0], np.asarray(plain.total))
+    other = task.evaluate(gaits, jax.random.fold_in(key, 1))  # and another key draws other starts
+    assert not np.array_equal(np.asarray(other.total), np.asarray(plain.total))
