@@ -66,7 +66,9 @@ def enable_compilation_cache() -> str | None:
         return None
     if jax.config.jax_compilation_cache_dir is None:
         jax.config.update("jax_compilation_cache_dir", path)
-        jax.config.update("jax_persistent_cache_min_compile_time_secs", 1.0)
+        # every program, not only those over 1 s: a run also compiles some 370 small ones (eager ops, keys),
+        # 20-30 s together on 2 CPU cores, that a repeated run would otherwise compile again
+        jax.config.update("jax_persistent_cache_min_compile_time_secs", 0.0)
         jax.config.update("jax_persistent_cache_min_entry_size_bytes", 0)
     return jax.config.jax_compilation_cache_dir
 

@@ -90,3 +90,21 @@ def test_package_import_needs_no_gl_and_touches_no_renderer():
     """
     p = run_python(code, {"MUJOCO_GL": "disable"})
     assert p.returncode == 0 and "NO GL OK" in p.stdout, p.stderr[-3000:]
+
+
+CACHE = """
+import os
+from mjx_hexapod import pipeline
+import jax, jax.numpy as jnp
+assert pipeline.enable_compilation_cache() == os.environ["MJX_HEXAPOD_CACHE"]
+print(float(jax.jit(lambda x: jnp.sin(x) * 2 + 1)(jnp.float32(0.5))))
+"""
+
+
+def test_the_compilation_cache_keeps_small_programs_too(tmp_path):
+    """A run compiles hundreds of small programs (eager ops, keys) beside its big ones; a repeated run only
+    skips compiling them if they are cached, however fast they compiled (measured: docs/performance.md)."""
+    folder = tmp_path / "cache"
+    p = run_python(CACHE, {"MJX_HEXAPOD_CACHE": str(folder)})
+    assert p.returncode == 0, p.stderr[-3000:]
+    assert folder.is_dir() and any(folder.iterdir()), "a program that compiles in milliseconds was not cached"
