@@ -2,7 +2,10 @@
 # The GPU measurements of docs/performance.md, one mode per device call (each fits one 10-minute command).
 #
 #   bash benchmarks/gpu_suite.sh bench  OUT    # rollout throughput: this version, version 0.1 (.baseline/), window vs all
-#   bash benchmarks/gpu_suite.sh paper  OUT    # the paper-sized run (K = 10, 5 seeds, 100 + 100 generations), timed
+#   bash benchmarks/gpu_suite.sh paper  OUT [ARGS...]  # the paper-sized run (K = 10, 5 seeds, 100 + 100 generations),
+#                                                  timed; ARGS go to benchmarks/protocol.py (e.g. --generations 20
+#                                                  --target-generations 20 --block 10: at the defaults the whole run
+#                                                  takes about 17 min on an H200, more than one 10-minute command)
 #   bash benchmarks/gpu_suite.sh study  OUT [RUN [ARGS...]]  # the 20-seed study (experiments/study.py
 #                                                  --preset study ARGS), resumable: an existing RUN is continued
 #   bash benchmarks/gpu_suite.sh baselines OUT [ARGS...]     # experiments/baselines.py --preset study ARGS
@@ -43,7 +46,7 @@ paper)
   (while sleep 10; do cp /tmp/paper/metrics.jsonl "$out/paper_metrics.jsonl" 2>/dev/null; done) &
   copier=$!
   trap 'kill $copier $sampler 2>/dev/null' EXIT  # the copy loop must not keep the command alive after the run
-  python benchmarks/protocol.py --out /tmp/paper --json "$out/paper.json" --repeat "${REPEAT:-0}"
+  python benchmarks/protocol.py --out /tmp/paper --json "$out/paper.json" --repeat "${REPEAT:-0}" "${@:3}"
   kill $copier 2>/dev/null
   cp /tmp/paper/results.json "$out/paper_results.json"; cp /tmp/paper/metrics.jsonl "$out/paper_metrics.jsonl"
   ;;
