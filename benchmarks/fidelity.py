@@ -86,10 +86,9 @@ def run_features(res: dict, exp):
     source gaits."""
     if "transfer_features" in res:
         return jnp.asarray(res["transfer_features"], jnp.float32)
-    if (exp.out / "checkpoints").exists():
-        found = exp.store.restore_latest([exp._template(1)], log=lambda line: None)
-        if found is not None and "features" in found[1]:
-            return jnp.asarray(found[1]["features"], jnp.float32)
+    stored = exp.checkpointed_features()
+    if stored is not None:
+        return jnp.asarray(stored, jnp.float32)
     config = exp.config
     if config.experiment.source_trials != 1 and config.transfer.source != "tripod":
         sys.exit(f"{exp.out}: no transfer_features in results.json, no checkpoint with them, and "

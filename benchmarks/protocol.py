@@ -66,6 +66,8 @@ class GpuSampler(threading.Thread):
 
 def stages(exp, t_begin, t_end, sampler):
     """Per-stage wall times from the experiment's chunk log and timings."""
+    from mjx_hexapod import evolution, pipeline
+
     chunks = exp.chunk_log
     cfg = exp.config
     out = {}
@@ -76,9 +78,8 @@ def stages(exp, t_begin, t_end, sampler):
         first, rest = cs[0], cs[1:]
         steady = sum(c["seconds"] for c in rest)
         gens = sum(c["generations"] for c in rest)
-        runs = (cfg.experiment.seeds * cfg.experiment.source_trials) if task == "source" else 2 * cfg.experiment.seeds
-        evaluated = cfg.mgg.offspring + (2 if cfg.mgg.reevaluate else 0)  # children and re-evaluated parents
-        rollouts = runs * cfg.mgg.families * evaluated * cfg.fitness.samples
+        # evaluations of a generation: every family's children and its re-evaluated parents
+        rollouts = pipeline.n_runs(task, cfg) * evolution.make_strategy(cfg).num_children * cfg.fitness.samples
         out[task] = {"init_s": exp.timings.get(f"{task}_init_s"), "first_chunk_s": first["seconds"],
                      "first_chunk_generations": first["generations"], "steady_s": round(steady, 3),
                      "steady_generations": gens, "seconds_per_generation": steady / gens if gens else None,

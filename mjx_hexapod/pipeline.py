@@ -302,6 +302,13 @@ class Experiment:
     def save(self) -> None:
         self.store.save(self._step(), self._tree())
 
+    def checkpointed_features(self):
+        """The transfer features in the run's newest checkpoint that holds them (read only), or None."""
+        if not (self.out / "checkpoints").exists():
+            return None
+        found = self.store.restore_latest([self._template(1)], log=lambda line: None)
+        return None if found is None else np.asarray(found[1]["features"])
+
     def restore(self) -> None:
         """Load the newest complete checkpoint; fall back to older ones if it is unreadable."""
         found = self.store.restore_latest([self._template(1), self._template(0)], log=self.log)

@@ -100,3 +100,16 @@ def test_a_packed_copy_sees_the_starts_of_a_plain_call_with_its_key(smoke_run):
     np.testing.assert_array_equal(np.asarray(packed.total)[:, 0], np.asarray(plain.total))
     other = task.evaluate(gaits, jax.random.fold_in(key, 1))  # and another key draws other starts
     assert not np.array_equal(np.asarray(other.total), np.asarray(plain.total))
+
+
+def test_the_features_kept_in_the_checkpoint_are_the_stored_ones(smoke_run, tmp_path):
+    """Runs that predate ``results.json["transfer_features"]`` give their features from the last checkpoint
+    (``benchmarks/fidelity.py --groups initial``); a folder without checkpoints gives None."""
+    out = smoke_run[0]
+    res = json.loads((out / "results.json").read_text())
+    exp = pipeline.Experiment(RunStore.open(out), "native", progress=False)
+    np.testing.assert_array_equal(exp.checkpointed_features(), np.asarray(res["transfer_features"], np.float32))
+    bare = tmp_path / "bare"
+    bare.mkdir()
+    (bare / "config.json").write_text((out / "config.json").read_text())
+    assert pipeline.Experiment(RunStore.open(bare), "native", progress=False).checkpointed_features() is None
