@@ -22,6 +22,9 @@ def main(argv=None) -> int:
     parser = cli.build_parser(__doc__, preset_default="study")
     parser.add_argument("--conditions", nargs="+", default=["default"],
                         help=f"conditions to run, or 'all': {', '.join(study.CONDITIONS)}")
+    parser.add_argument("--no-share-source", action="store_true",
+                        help="evolve every condition's source task anew (default: a condition that differs from "
+                             "a finished one only in target-task fields takes over its source task)")
     args = parser.parse_args(argv)
     conditions = list(study.CONDITIONS) if args.conditions == ["all"] else args.conditions
     try:
@@ -32,7 +35,8 @@ def main(argv=None) -> int:
         cli.fail(str(err))
     if not args.out:
         cli.fail("--out is required: the study's folder (an existing one is continued)")
-    index = study.run_study(args.out, base, conditions, base.experiment.backend, progress=not args.no_progress)
+    index = study.run_study(args.out, base, conditions, base.experiment.backend, progress=not args.no_progress,
+                            share_source=not args.no_share_source)
     print(f"study folder: {args.out} ({', '.join(index['conditions'])})")
     return 0
 

@@ -14,7 +14,8 @@ import json
 import sys
 from pathlib import Path
 
-from mjx_hexapod.config import DEFAULT, Config, ConfigError, field_help, field_types, override, tuplify
+from mjx_hexapod.config import (DEFAULT, TARGET_ONLY, Config, ConfigError, field_help, field_types, override,
+                                tuplify)
 from mjx_hexapod.store import RunFolderError
 
 PRESETS = {
@@ -48,9 +49,6 @@ PRESET_NOTES = {"paper": "Table II, 1000 + 1000 generations, 5 seeds x 10 source
 SHORT = {"seeds": "experiment.seeds", "generations": "experiment.generations",
          "target-generations": "experiment.target_generations", "families": "mgg.families",
          "source-trials": "experiment.source_trials", "block": "experiment.block"}
-# Fields the source task alone (experiments/source.py) never reads.
-TARGET_ONLY = ("terrain.", "transfer.", "experiment.target_generations", "experiment.terrain_seed",
-               "experiment.generalisation_terrains", "experiment.threshold_frac")
 
 
 def preset_config(name: str) -> Config:

@@ -256,6 +256,20 @@ def override(config: Config, dotted: Mapping[str, Any]) -> Config:
     return from_dict(d)
 
 
+# Fields the source task (flat ground) never reads: runs whose configs differ only in these evolve the same
+# source gaits from the same keys (experiments/source.py hides them; a study shares one source among them).
+TARGET_ONLY = ("terrain.", "transfer.", "experiment.target_generations", "experiment.terrain_seed",
+               "experiment.generalisation_terrains", "experiment.threshold_frac")
+
+
+def source_differences(a: Config, b: Config) -> dict[str, tuple]:
+    """``{"section.field": (a's value, b's value)}`` for the fields outside :data:`TARGET_ONLY` where the two
+    configs differ: empty when both evolve the same source task."""
+    da, db = a.to_dict(), b.to_dict()
+    return {f"{s}.{f}": (da[s][f], db[s][f]) for s in da for f in da[s]
+            if not f"{s}.{f}".startswith(TARGET_ONLY) and da[s][f] != db[s][f]}
+
+
 def field_types() -> dict[str, type]:
     """``{"section.field": python type}`` for every field (used by the CLI)."""
     out = {}

@@ -212,12 +212,37 @@ class Experiment:
 
     # ----------------------------------------------------------- folder
     @classmethod
-    def create(cls, out, config: Config, backend: str = "auto", tasks=TASKS, **kw) -> "Experiment":
+    def create(cls, out, config: Config, backend: str = "auto", tasks=TASKS, source_from=None,
+               **kw) -> "Experiment":
+        """A new run folder ``out``. ``source_from``: a run folder whose finished source task this run takes
+        over instead of evolving its own (see :meth:`adopt_source`)."""
         if set(tasks) - set(TASKS) or "source" not in tasks:
             raise ValueError(f"tasks={tasks!r}: allowed ('source',) or ('source', 'target')")
         backend = resolve_backend(backend)
+        # read the donor before the folder is made: a refusal leaves nothing behind
+        donated = None if source_from is None else _donor_source(source_from, config, backend)
         store = RunStore.create(out, config, backend, tasks, str(jax.devices()[0]))
-        return cls(store, backend, **kw)
+        exp = cls(store, backend, **kw)
+        if donated is not None:
+            exp._adopt(source_from, *donated)
+        return exp
+
+    def adopt_source(self, folder) -> None:
+        """Take over the finished source task of run ``folder`` (its final states, history and metrics rows),
+        read only, instead of evolving it again. The source task reads no field of ``config.TARGET_ONLY``,
+        so a run differing from ``folder`` only there evolves the same source gaits from the same keys (bit
+        for bit on the native backend; tested). Saved as this run's first checkpoint."""
+        self._adopt(folder, *_donor_source(folder, self.config, self.backend))
+
+    def _adopt(self, folder, step: int, tree: dict, rows: list) -> None:
+        self.states["source"] = jax.tree.map(jnp.asarray, tree["source"]["state"])
+        self.history["source"] = {k: np.array(v) for k, v in tree["source"]["history"].items()}
+        for row in rows:
+            self.store.append_metrics(row)
+        self.store.update_meta(source_from={"folder": str(Path(folder).resolve()), "checkpoint": int(step)})
+        self.timings["source_from"] = str(folder)
+        self.log(f"source task taken over from {folder} (checkpoint {step})")
+        self.save()
 
     @classmethod
     def resume(cls, out, backend: str | None = None, allow_version_change: bool = False, **kw) -> "Experiment":
@@ -475,6 +500,38 @@ class Experiment:
         self.store.write_json("results.json", results)
         self.store.close()
         return results
+
+
+def _donor_source(folder, config: Config, backend: str):
+    """``(step, checkpoint tree, source metrics rows)`` of run ``folder``'s finished source task, read only;
+    :class:`RunFolderError` naming what differs if its source task is not ``config``'s."""
+    from mjx_hexapod.config import source_differences
+    from mjx_hexapod.store import versions
+
+    donor = RunStore.open(folder)
+    diff = source_differences(config, donor.config)
+    if diff:
+        named = ", ".join(f"{k}: {a!r} here vs {b!r} there" for k, (a, b) in sorted(diff.items()))
+        raise RunFolderError(f"source_from={folder}: its source task is not this run's ({named}); only the "
+                             "fields of config.TARGET_ONLY may differ")
+    if donor.meta.get("backend") != backend:
+        raise RunFolderError(f"source_from={folder}: it ran on backend {donor.meta.get('backend')!r}, "
+                             f"this run uses {backend!r}")
+    theirs = donor.meta.get("versions", {})
+    changed = {k: (v, theirs.get(k)) for k, v in versions().items() if theirs.get(k) != v}
+    if changed:
+        named = ", ".join(f"{k}: installed {a} vs {b} there" for k, (a, b) in changed.items())
+        raise RunFolderError(f"source_from={folder}: package versions differ ({named})")
+    reader = Experiment(donor, backend, progress=False)
+    found = donor.restore_latest([reader._template(1), reader._template(0)], log=lambda line: None,
+                                 set_aside=False)
+    gens = config.experiment.generations
+    done = None if found is None else int(np.asarray(found[1]["source"]["state"].generation).max())
+    if done != gens:
+        raise RunFolderError(f"source_from={folder}: no checkpoint there holds the finished source task "
+                             f"({'none is readable' if found is None else f'generation {done} of {gens}'})")
+    rows = [r for r in donor.read_metrics() if r.get("task") == "source"]
+    return found[0], found[1], rows
 
 
 def default_out(root: str = "runs") -> Path:

@@ -166,9 +166,10 @@ class RunStore:
         if self._manager is not None:
             self._manager.wait_until_finished()
 
-    def restore_latest(self, templates, log=print):
+    def restore_latest(self, templates, log=print, set_aside: bool = True):
         """The newest readable checkpoint as ``(step, tree)``, trying each of ``templates`` (tree shapes);
-        unreadable checkpoints are moved to ``corrupt_checkpoints/``. ``None`` if there is none."""
+        unreadable checkpoints are moved to ``corrupt_checkpoints/`` (left where they are with
+        ``set_aside=False``: reading another run's folder). ``None`` if there is none."""
         import orbax.checkpoint as ocp
 
         bad = []
@@ -188,7 +189,8 @@ class RunStore:
                 return step, tree
             return None
         finally:
-            self._set_aside(bad)
+            if set_aside:
+                self._set_aside(bad)
 
     def _set_aside(self, steps) -> None:
         if not steps:
@@ -204,6 +206,11 @@ class RunStore:
                 shutil.move(str(src), str(dest / f"{step}-{int(time.time())}"))
 
     # ------------------------------------------------------------ results
+    def update_meta(self, **fields) -> None:
+        """Add ``fields`` to config.json (what the run is built on, e.g. a shared source task)."""
+        self.meta.update(fields)
+        (self.path / "config.json").write_text(json.dumps(self.meta, indent=2, sort_keys=True))
+
     def write_json(self, name: str, obj) -> Path:
         path = self.path / name
         tmp = path.with_suffix(path.suffix + ".tmp")

@@ -53,10 +53,35 @@ def condition_config(base: Config, name: str) -> Config:
     return override(base, CONDITIONS[name])
 
 
-def run_study(out, base: Config, conditions, backend: str = "auto", progress: bool = True, log=print) -> dict:
-    """Run (or resume) every condition into ``out/<condition>``; writes and returns ``out/study.json``."""
+def source_donor(out, cfg: Config, backend: str, index: dict) -> str | None:
+    """The finished condition of study folder ``out`` whose source task is ``cfg``'s (configs differing only
+    in ``config.TARGET_ONLY``, same backend), or None."""
+    from mjx_hexapod.config import source_differences
+    from mjx_hexapod.store import RunStore
+
+    for name, meta in index["conditions"].items():
+        folder = Path(out) / meta["folder"]
+        if not meta.get("finished") or not (folder / "results.json").exists():
+            continue
+        donor = RunStore.open(folder)
+        if donor.meta.get("backend") == backend and not source_differences(cfg, donor.config):
+            return name
+    return None
+
+
+def run_study(out, base: Config, conditions, backend: str = "auto", progress: bool = True, log=print,
+              share_source: bool = True) -> dict:
+    """Run (or resume) every condition into ``out/<condition>``; writes and returns ``out/study.json``.
+
+    ``share_source``: a condition that differs from a finished one only in target-task fields
+    (``config.TARGET_ONLY``: ``share0``, ``share5``, ``share20``, ``vectors``, ``tripod`` against
+    ``default``) takes over that condition's source task instead of evolving the same one again; its
+    entry in study.json names the donor (``source_from``)."""
     from mjx_hexapod import pipeline
     from mjx_hexapod.store import check_new_folder
+    from mjx_hexapod.task import resolve_backend
+
+    backend = resolve_backend(backend)
 
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
@@ -78,8 +103,14 @@ def run_study(out, base: Config, conditions, backend: str = "auto", progress: bo
                 pipeline.Experiment.resume(folder, progress=progress, log=log).execute()
             else:
                 check_new_folder(folder)
-                log(f"{name}: {CONDITIONS[name] or 'defaults'} -> {folder}")
-                pipeline.Experiment.create(folder, cfg, backend, progress=progress, log=log).execute()
+                donor = source_donor(out, cfg, backend, index) if share_source else None
+                shared = f"; the source task of {donor}" if donor else ""
+                log(f"{name}: {CONDITIONS[name] or 'defaults'}{shared} -> {folder}")
+                if donor:
+                    entry["source_from"] = donor
+                pipeline.Experiment.create(folder, cfg, backend, progress=progress, log=log,
+                                           source_from=out / index["conditions"][donor]["folder"] if donor
+                                           else None).execute()
         finally:
             # every execution of a condition (an interrupted one too) adds its wall time, so a study continued
             # over several calls reports the whole time, not its last call's
@@ -93,6 +124,8 @@ def run_study(out, base: Config, conditions, backend: str = "auto", progress: bo
                                              "wall_s": round(sum(segments), 3) if segments else
                                              res.get("timings", {}).get("total_s"),
                                              "segments_s": segments}
+                if entry.get("source_from"):
+                    index["conditions"][name]["source_from"] = entry["source_from"]
                 index_path.write_text(json.dumps(index, indent=2))
     return index
 

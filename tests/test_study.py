@@ -54,8 +54,21 @@ def test_study_runs_conditions_resumes_and_reports(tmp_path):
     assert share0["config"]["transfer"]["n_transfer"] == 0
     # with nothing transferred the two conditions of a seed start from the same population: no jumpstart
     assert share0["metrics"]["jumpstart"]["per_seed"] == [0.0, 0.0]
+    assert index["conditions"]["share0"]["source_from"] == "default"
+    assert any(line.startswith("share0: ") and "the source task of default" in line for line in logs)
     again = study.run_study(out, base, ["default"], "native", progress=False, log=logs.append)
     assert any("done already" in line for line in logs) and set(again["conditions"]) == {"default", "share0"}
+    # the shared source task is the one share0 would have evolved itself: the same results, bit for bit
+    fresh = study.run_study(tmp_path / "fresh", base, ["share0"], "native", progress=False, log=logs.append,
+                            share_source=False)
+    assert "source_from" not in fresh["conditions"]["share0"]
+    alone = json.loads((tmp_path / "fresh" / "share0" / "results.json").read_text())
+    assert set(alone) == set(share0)
+    for key in set(alone) - {"timings", "chunks"}:
+        assert alone[key] == share0[key], key
+    rows = lambda d: [r for r in map(json.loads, (d / "metrics.jsonl").read_text().splitlines())]
+    strip = lambda rs: [{k: v for k, v in r.items() if k != "time"} for r in rs]
+    assert strip(rows(tmp_path / "fresh" / "share0")) == strip(rows(out / "share0"))
     text = study.results_markdown(study.load_results([out]), tmp_path / "img")
     assert "| the paper says | we measure | holds here? |" in text and "## Ablations" in text
     assert "study/share0" in text and "Fig. 11: 3-posture individuals" in text
@@ -117,3 +130,54 @@ def test_a_study_continued_over_several_calls_reports_the_whole_wall_time(tmp_pa
     d = index["conditions"]["default"]
     assert d["finished"] and len(d["segments_s"]) == 2 and d["wall_s"] >= 0.3
     assert d["wall_s"] == pytest.approx(sum(d["segments_s"]), abs=1e-3)
+
+
+def _files(folder):
+    return {str(p.relative_to(folder)): p.read_bytes() for p in sorted(folder.rglob("*")) if p.is_file()}
+
+
+def test_a_target_only_condition_takes_over_the_finished_source_task_read_only(smoke_run, tmp_path):
+    """``share5`` differs from the smoke run only in ``transfer.n_transfer``: it starts from that run's final
+    source states and history, bit for bit, and leaves the donor's files untouched; a condition whose source
+    task differs is refused before anything is written, naming the field."""
+    import jax
+    import numpy as np
+
+    from mjx_hexapod import pipeline
+    from mjx_hexapod.config import source_differences
+    from mjx_hexapod.store import RunFolderError, RunStore
+
+    donor_dir = tmp_path / "study" / "default"
+    shutil.copytree(smoke_run[0], donor_dir)
+    before = _files(donor_dir)
+    donor_cfg = RunStore.open(donor_dir).config
+    cfg = study.condition_config(donor_cfg, "share5")
+    assert source_differences(cfg, donor_cfg) == {}
+    index = {"conditions": {"default": {"folder": "default", "finished": True}}}
+    assert study.source_donor(tmp_path / "study", cfg, "native", index) == "default"
+    assert study.source_donor(tmp_path / "study", cfg, "mjx", index) is None
+    other = override(cfg, {"mgg.offspring": 6})
+    assert study.source_donor(tmp_path / "study", other, "native", index) is None
+
+    exp = pipeline.Experiment.create(tmp_path / "share5", cfg, "native", source_from=donor_dir, progress=False,
+                                     log=lambda line: None)
+    donor = pipeline.Experiment(RunStore.open(donor_dir), "native", progress=False, log=lambda line: None)
+    _, tree = donor.store.restore_latest([donor._template(1)], set_aside=False)
+    for k, v in tree["source"]["history"].items():
+        np.testing.assert_array_equal(exp.history["source"][k], v, err_msg=k)
+    for a, b in zip(jax.tree.leaves(exp.states["source"]), jax.tree.leaves(tree["source"]["state"])):
+        np.testing.assert_array_equal(np.asarray(a), np.asarray(b))
+    assert exp.states["target"] is None and exp.features is None
+    meta = json.loads((tmp_path / "share5" / "config.json").read_text())
+    assert meta["source_from"]["folder"] == str(donor_dir.resolve())
+    rows = [json.loads(line) for line in (tmp_path / "share5" / "metrics.jsonl").read_text().splitlines()]
+    assert rows and all(r["task"] == "source" for r in rows)
+    exp.store.wait()
+    # resumed from its own first checkpoint, the run holds the donor's source and goes on with the target
+    again = pipeline.Experiment.resume(tmp_path / "share5", progress=False, log=lambda line: None)
+    assert int(np.asarray(again.states["source"].generation).max()) == cfg.experiment.generations
+    assert _files(donor_dir) == before  # read only
+
+    with pytest.raises(RunFolderError, match="mgg.offspring: 6 here vs 4 there"):
+        pipeline.Experiment.create(tmp_path / "refused", other, "native", source_from=donor_dir)
+    assert not (tmp_path / "refused").exists()
