@@ -1,6 +1,7 @@
 """docs/results.md from study and run folders: the paper's claims beside ours, ablations, figures.
 
     python experiments/report.py runs/study runs/paper-gpu --out docs/results.md
+    python experiments/report.py runs/study --keep-data docs/data --out docs/results.md   # and keep its data
 
 Reads each folder's results.json (a study folder: every condition in it)
 without writing there; figures go to the img/ folder beside --out.
@@ -22,7 +23,18 @@ def main(argv=None) -> int:
     p.add_argument("--preamble", type=Path, default=None, help="a markdown file put under the title")
     p.add_argument("--baselines", type=Path, nargs="*", default=[],
                    help="folders of experiments/baselines.py whose table and figure the report includes")
+    p.add_argument("--keep-data", type=Path, default=None, metavar="DEST",
+                   help="also copy the JSON the report reads (results.json, study.json, config.json, second "
+                        "looks) into DEST/<folder name>/, to make the report again from DEST once the run "
+                        "folders are gone (docs/data/)")
     a = p.parse_args(argv)
+    if a.keep_data is not None:
+        try:
+            kept = study.keep_report_data(a.folders, a.keep_data)
+        except FileExistsError as err:
+            print(f"error: {err}", file=sys.stderr)
+            return 2
+        print("kept " + ", ".join(map(str, kept)))
     results = study.load_results(a.folders)
     text = study.results_markdown(results, a.out.parent / "img", a.title)
     if a.preamble:

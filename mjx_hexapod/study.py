@@ -147,6 +147,37 @@ def load_results(folders) -> dict:
     return out
 
 
+REPORT_FILES = ("results.json", "second_look*.json", "config.json")
+
+
+def keep_report_data(folders, dest) -> list[Path]:
+    """Copy what :func:`load_results` reads from study or run ``folders`` (study.json, each run's
+    results.json, config.json and post-hoc second looks; no checkpoints, no videos) into ``dest/<name>/``,
+    so the report can be made again from ``dest`` once the run folders are gone. An existing file in
+    ``dest`` is never overwritten (a ``FileExistsError`` names it). Returns the copied folders."""
+    import shutil
+
+    out = []
+    for f in map(Path, folders):
+        runs = ([f / m["folder"] for m in json.loads((f / "study.json").read_text())["conditions"].values()]
+                if (f / "study.json").exists() else [f])
+        target = Path(dest) / f.name
+        pairs = [(f / "study.json", target / "study.json")] if (f / "study.json").exists() else []
+        for run in runs:
+            if not (run / "results.json").exists():
+                continue  # unfinished: load_results leaves it out too
+            sub = target / run.relative_to(f) if run != f else target
+            pairs += [(p, sub / p.name) for pattern in REPORT_FILES for p in sorted(run.glob(pattern))]
+        taken = [str(b) for _, b in pairs if b.exists()]
+        if taken:
+            raise FileExistsError(f"keep_report_data: {', '.join(taken[:3])} already exist(s): refusing to overwrite")
+        for a, b in pairs:
+            b.parent.mkdir(parents=True, exist_ok=True)
+            shutil.copy2(a, b)
+        out.append(target)
+    return out
+
+
 def _with_looks(folder: Path) -> dict:
     """A run's results, with the post-hoc second looks kept beside it (``second_look*.json``, written by
     ``benchmarks/fidelity.py --json``) under ``"_posthoc_looks"``."""

@@ -39,6 +39,13 @@ def test_study_continues_runs_one_condition_and_reports(smoke_run, tmp_path):
     assert "Post-hoc second look `second_look_hand.json` (`python benchmarks/fidelity.py hand-made`" in text
     row = next(line for line in text.splitlines() if line.startswith("| share0 |"))
     assert row.endswith("| +0.50 (p 0.5) / - / - | +1.00 (p 0.5) / - / - |"), row
+    # the report's data kept apart (docs/data/) makes the same report without the run folders
+    kept = study.keep_report_data([out], tmp_path / "kept")
+    assert kept == [tmp_path / "kept" / "study"]
+    assert not list((tmp_path / "kept").rglob("checkpoints")) and (kept[0] / "share0" / "second_look_hand.json").exists()
+    assert study.results_markdown(study.load_results(kept)) == text
+    with pytest.raises(FileExistsError, match="refusing to overwrite"):
+        study.keep_report_data([out], tmp_path / "kept")
 
 
 @pytest.mark.slow
