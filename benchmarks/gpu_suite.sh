@@ -12,7 +12,9 @@
 #
 # STOP_AFTER=S: baselines stop after S seconds (baselines.partial.json keeps each finished method); the
 # study gets SIGINT after S seconds, finishes its chunk, checkpoints and is continued by the next call
-# (the machine keeps RUN between calls while it is warm; otherwise carry it back).
+# (the machine keeps RUN between calls while it is warm; otherwise carry it back: the call leaves
+# OUT/study-run.tgz; extract it here, e.g. `tar xzf FILES_AT/study-run.tgz -C runs`, and name the folder in the
+# next call's carry).
 #
 # Needs, beside the checkout: .wheels/ (MuJoCo for the offline host, docs/gpu.md); for `bench`,
 # .baseline/ (version 0.1 of this repository: `git archive 6e00dc5 | tar -x -C .baseline`); for
@@ -55,6 +57,8 @@ study)
   timeout -s INT -k 100 "${STOP_AFTER:-100000}" \
     python experiments/study.py --preset study --experiment.video false --out "$run" --no-progress "${@:4}"
   echo "study exit $?"
+  # the whole folder back as one file: extracted here, it is carried to a fresh machine to continue the study
+  tar czf "$out/study-run.tgz" -C "$(dirname "$run")" "$(basename "$run")" && ls -l "$out/study-run.tgz"
   ;;
 baselines)
   timeout -k 10 "${STOP_AFTER:-100000}" \
