@@ -9,6 +9,9 @@
 #   bash benchmarks/gpu_suite.sh study  OUT [RUN [ARGS...]]  # the 20-seed study (experiments/study.py
 #                                                  --preset study ARGS), resumable: an existing RUN is continued
 #   bash benchmarks/gpu_suite.sh baselines OUT [ARGS...]     # experiments/baselines.py --preset study ARGS
+#   bash benchmarks/gpu_suite.sh fidelity-ab OUT  # the fidelity check of one paper-shaped run (1 + 1 generations),
+#                                                  timed with .baseline-eval/ (`git archive 835e174`: before the
+#                                                  packed same-starts look) and with this version, cache off
 #
 # STOP_AFTER=S: baselines stop after S seconds (baselines.partial.json keeps each finished method); the
 # study gets SIGINT after S seconds, finishes its chunk, checkpoints and is continued by the next call
@@ -22,7 +25,7 @@
 # for Python 3.12, downloaded with `pip download --no-deps`).
 # Every step prints as it goes and writes JSON under OUT; nvidia-smi samples the GPU every 0.5 s.
 set -uo pipefail
-mode=${1:?mode: bench | paper | study | baselines}
+mode=${1:?mode: bench | paper | study | baselines | fidelity-ab}
 out=${2:?output folder}
 mkdir -p "$out"
 python -m pip install -q --no-index --no-deps .wheels/*.whl 2>&1 | tail -1
@@ -59,6 +62,18 @@ study)
   echo "study exit $?"
   # the whole folder back as one file: extracted here, it is carried to a fresh machine to continue the study
   tar czf "$out/study-run.tgz" -C "$(dirname "$run")" "$(basename "$run")" && ls -l "$out/study-run.tgz"
+  ;;
+fidelity-ab)
+  python experiments/transfer.py --preset paper --generations 1 --target-generations 1 --block 1 --backend mjx \
+    --experiment.video false --no-progress --out /tmp/fab > "$out/fab_run.log" 2>&1
+  echo "run exit $?"; cp /tmp/fab/results.json "$out/fab_results.json"
+  for v in old new; do
+    d=$PWD; [ $v = old ] && d=$PWD/.baseline-eval
+    t=$SECONDS
+    (cd "$d" && MJX_HEXAPOD_CACHE= PYTHONPATH=$d python benchmarks/fidelity.py /tmp/fab --json "$out/fab_$v.json" \
+      > "$out/fab_$v.log" 2>&1)
+    echo "$v fidelity exit $? $((SECONDS - t)) s"
+  done
   ;;
 baselines)
   timeout -k 10 "${STOP_AFTER:-100000}" \
