@@ -331,7 +331,7 @@ class Experiment:
         """The transfer features in the run's newest checkpoint that holds them (read only), or None."""
         if not (self.out / "checkpoints").exists():
             return None
-        found = self.store.restore_latest([self._template(1)], log=lambda line: None)
+        found = self.store.restore_latest([self._template(1)], log=lambda line: None, set_aside=False)
         return None if found is None else np.asarray(found[1]["features"])
 
     def restore(self) -> None:
@@ -506,7 +506,6 @@ def _donor_source(folder, config: Config, backend: str):
     """``(step, checkpoint tree, source metrics rows)`` of run ``folder``'s finished source task, read only;
     :class:`RunFolderError` naming what differs if its source task is not ``config``'s."""
     from mjx_hexapod.config import source_differences
-    from mjx_hexapod.store import versions
 
     donor = RunStore.open(folder)
     diff = source_differences(config, donor.config)
@@ -517,10 +516,9 @@ def _donor_source(folder, config: Config, backend: str):
     if donor.meta.get("backend") != backend:
         raise RunFolderError(f"source_from={folder}: it ran on backend {donor.meta.get('backend')!r}, "
                              f"this run uses {backend!r}")
-    theirs = donor.meta.get("versions", {})
-    changed = {k: (v, theirs.get(k)) for k, v in versions().items() if theirs.get(k) != v}
+    changed = donor.version_differences()
     if changed:
-        named = ", ".join(f"{k}: installed {a} vs {b} there" for k, (a, b) in changed.items())
+        named = ", ".join(f"{k}: {a} there vs installed {b}" for k, (a, b) in changed.items())
         raise RunFolderError(f"source_from={folder}: package versions differ ({named})")
     reader = Experiment(donor, backend, progress=False)
     found = donor.restore_latest([reader._template(1), reader._template(0)], log=lambda line: None,

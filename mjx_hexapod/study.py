@@ -106,11 +106,12 @@ def run_study(out, base: Config, conditions, backend: str = "auto", progress: bo
                 donor = source_donor(out, cfg, backend, index) if share_source else None
                 shared = f"; the source task of {donor}" if donor else ""
                 log(f"{name}: {CONDITIONS[name] or 'defaults'}{shared} -> {folder}")
+                source_from = None
                 if donor:
                     entry["source_from"] = donor
+                    source_from = out / index["conditions"][donor]["folder"]
                 pipeline.Experiment.create(folder, cfg, backend, progress=progress, log=log,
-                                           source_from=out / index["conditions"][donor]["folder"] if donor
-                                           else None).execute()
+                                           source_from=source_from).execute()
         finally:
             # every execution of a condition (an interrupted one too) adds its wall time, so a study continued
             # over several calls reports the whole time, not its last call's
