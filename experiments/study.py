@@ -25,6 +25,9 @@ def main(argv=None) -> int:
     parser.add_argument("--no-share-source", action="store_true",
                         help="evolve every condition's source task anew (default: a condition that differs from "
                              "a finished one only in target-task fields takes over its source task)")
+    parser.add_argument("--no-share-scratch", action="store_true",
+                        help="evolve every condition's scratch runs anew (default: a condition that differs from "
+                             "a finished one only in transfer fields takes over its scratch runs as well)")
     args = parser.parse_args(argv)
     conditions = list(study.CONDITIONS) if args.conditions == ["all"] else args.conditions
     try:
@@ -36,7 +39,7 @@ def main(argv=None) -> int:
     if not args.out:
         cli.fail("--out is required: the study's folder (an existing one is continued)")
     index = study.run_study(args.out, base, conditions, base.experiment.backend, progress=not args.no_progress,
-                            share_source=not args.no_share_source)
+                            share_source=not args.no_share_source, share_scratch=not args.no_share_scratch)
     print(f"study folder: {args.out} ({', '.join(index['conditions'])})")
     return 0
 

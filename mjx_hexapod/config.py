@@ -265,9 +265,24 @@ TARGET_ONLY = ("terrain.", "transfer.", "experiment.target_generations", "experi
 def source_differences(a: Config, b: Config) -> dict[str, tuple]:
     """``{"section.field": (a's value, b's value)}`` for the fields outside :data:`TARGET_ONLY` where the two
     configs differ: empty when both evolve the same source task."""
+    return _differences(a, b, TARGET_ONLY)
+
+
+# Fields the target task's scratch runs never read (they start from random individuals of the run's keys):
+# runs whose configs differ only in these evolve the same scratch runs (a study shares them as well).
+TRANSFER_ONLY = ("transfer.",)
+
+
+def scratch_differences(a: Config, b: Config) -> dict[str, tuple]:
+    """Like :func:`source_differences` outside :data:`TRANSFER_ONLY`: empty when both configs evolve the same
+    source task and the same scratch runs of the target task."""
+    return _differences(a, b, TRANSFER_ONLY)
+
+
+def _differences(a: Config, b: Config, free: tuple) -> dict[str, tuple]:
     da, db = a.to_dict(), b.to_dict()
     return {f"{s}.{f}": (da[s][f], db[s][f]) for s in da for f in da[s]
-            if not f"{s}.{f}".startswith(TARGET_ONLY) and da[s][f] != db[s][f]}
+            if not f"{s}.{f}".startswith(free) and da[s][f] != db[s][f]}
 
 
 def field_types() -> dict[str, type]:

@@ -123,9 +123,10 @@ def knowledge_features(best_source: Chromosome, config: Config):
     return feat.batch_features(best_source, config).reshape(e.seeds, e.source_trials, -1)
 
 
-def history_template(task: str, config: Config, generations: int) -> dict:
-    """Shapes of a task's history (one row per generation, generation 0 included), from ``jax.eval_shape``."""
-    r = n_runs(task, config)
+def history_template(task: str, config: Config, generations: int, runs: int | None = None) -> dict:
+    """Shapes of a task's history (one row per generation, generation 0 included), from ``jax.eval_shape``;
+    ``runs`` (default :func:`n_runs`) for a part of the task's runs."""
+    r = n_runs(task, config) if runs is None else runs
     pop = jax.ShapeDtypeStruct((r, config.mgg.population, config.mgg.padded_postures, 18), jnp.float32)
     length = jax.ShapeDtypeStruct((r, config.mgg.population), jnp.int32)
 
@@ -147,9 +148,19 @@ def _state_template(config: Config, r: int):
                                failures=jnp.zeros((r, len(CAUSES)), jnp.int32))
 
 
-def state_template(task: str, config: Config):
-    """Shapes of a task's :class:`~mjx_hexapod.evolution.RunsState`, from ``jax.eval_shape``."""
-    return jax.eval_shape(lambda: _state_template(config, n_runs(task, config)))
+def state_template(task: str, config: Config, runs: int | None = None):
+    """Shapes of a task's :class:`~mjx_hexapod.evolution.RunsState`, from ``jax.eval_shape``; ``runs``
+    (default :func:`n_runs`) for a part of the task's runs."""
+    return jax.eval_shape(lambda: _state_template(config, n_runs(task, config) if runs is None else runs))
+
+
+def _runs_slice(tree, start: int, stop: int | None = None):
+    """Runs ``start:stop`` of every leaf of a state (leaves ``[R, ...]``)."""
+    return jax.tree.map(lambda a: a[start:stop], tree)
+
+
+def _runs_concat(a, b):
+    return jax.tree.map(lambda x, y: jnp.concatenate([jnp.asarray(x), jnp.asarray(y)], 0), a, b)
 
 
 def chunk_length(block: int) -> int:
@@ -201,6 +212,10 @@ class Experiment:
         self.states: dict = {t: None for t in TASKS}
         self.history: dict = {t: None for t in TASKS}
         self.features = None
+        # a run that takes over another's scratch runs (scratch_from) evolves only its transfer runs; the
+        # donor's final scratch state and history, [seeds] runs each, join them for the analysis
+        self.shared_scratch = bool(store.meta.get("scratch_from"))
+        self.scratch: dict | None = None
         self._tasks: dict = {}
         self._chunks: dict = {}
         self._packed: dict = {}
@@ -213,16 +228,32 @@ class Experiment:
     # ----------------------------------------------------------- folder
     @classmethod
     def create(cls, out, config: Config, backend: str = "auto", tasks=TASKS, source_from=None,
-               **kw) -> "Experiment":
+               scratch_from=None, **kw) -> "Experiment":
         """A new run folder ``out``. ``source_from``: a run folder whose finished source task this run takes
-        over instead of evolving its own (see :meth:`adopt_source`)."""
+        over instead of evolving its own (see :meth:`adopt_source`). ``scratch_from``: a finished run whose
+        config differs from ``config`` only in ``config.TRANSFER_ONLY``; this run takes over its source task
+        and its target task's scratch runs, and evolves only its own transfer runs (half the target task)."""
         if set(tasks) - set(TASKS) or "source" not in tasks:
             raise ValueError(f"tasks={tasks!r}: allowed ('source',) or ('source', 'target')")
+        if scratch_from is not None:
+            if "target" not in tasks:
+                raise ValueError("scratch_from: the run must have the target task")
+            if source_from is not None and Path(source_from).resolve() != Path(scratch_from).resolve():
+                raise ValueError(f"scratch_from={scratch_from} and source_from={source_from}: the scratch runs' "
+                                 "donor gives the source task too (it is the same one), so name one folder")
+            source_from = scratch_from
         backend = resolve_backend(backend)
-        # read the donor before the folder is made: a refusal leaves nothing behind
+        # read the donors before the folder is made: a refusal leaves nothing behind
+        scratch = None if scratch_from is None else _donor_scratch(scratch_from, config, backend)
         donated = None if source_from is None else _donor_source(source_from, config, backend)
         store = RunStore.create(out, config, backend, tasks, str(jax.devices()[0]))
+        if scratch is not None:
+            store.update_meta(scratch_from={"folder": str(Path(scratch_from).resolve()), "checkpoint": scratch[0]})
         exp = cls(store, backend, **kw)
+        if scratch is not None:
+            exp.scratch = scratch[1]
+            exp.timings["scratch_from"] = str(scratch_from)
+            exp.log(f"scratch runs of the target task taken over from {scratch_from} (checkpoint {scratch[0]})")
         if donated is not None:
             exp._adopt(source_from, *donated)
         return exp
@@ -303,21 +334,34 @@ class Experiment:
                 done += int(np.asarray(self.states[t].generation).max()) + (1 if t == "target" else 0)
         return done
 
+    def _runs(self, name: str) -> int:
+        """Runs the task evolves: without the scratch half of the target task where it is taken over."""
+        return self.config.experiment.seeds if name == "target" and self.shared_scratch else \
+            n_runs(name, self.config)
+
     def _tree(self) -> dict:
         tree = {"stage": np.asarray(0 if self.states["target"] is None else 1, np.int32)}
         for t in TASKS:
             if self.states[t] is not None:
-                tree[t] = {"state": jax.tree.map(np.asarray, self.states[t]),
+                state = _runs_slice(self.states[t], 0, self._runs(t))  # without a joined scratch half
+                tree[t] = {"state": jax.tree.map(np.asarray, state),
                            "history": {k: np.asarray(v) for k, v in self.history[t].items()}}
         if self.features is not None:
             tree["features"] = np.asarray(self.features)
+        if self.scratch is not None:
+            tree["scratch"] = {"state": jax.tree.map(np.asarray, self.scratch["state"]),
+                               "history": {k: np.asarray(v) for k, v in self.scratch["history"].items()}}
         return tree
 
     def _template(self, stage: int) -> dict:
         tree = {"stage": jax.ShapeDtypeStruct((), jnp.int32)}
         for t in TASKS[: stage + 1]:
-            tree[t] = {"state": state_template(t, self.config),
+            tree[t] = {"state": state_template(t, self.config, self._runs(t)),
                        "history": history_template(t, self.config, self.generations[t])}
+        if self.shared_scratch:
+            s = self.config.experiment.seeds
+            tree["scratch"] = {"state": state_template("target", self.config, s),
+                               "history": history_template("target", self.config, self.generations["target"], s)}
         if stage >= 1:
             e = self.config.experiment
             tree["features"] = jax.ShapeDtypeStruct((e.seeds, e.source_trials, feat.n_features(self.config)),
@@ -347,6 +391,9 @@ class Experiment:
                 self.states[t] = jax.tree.map(jnp.asarray, tree[t]["state"])
                 self.history[t] = {k: np.array(v) for k, v in tree[t]["history"].items()}
         self.features = np.asarray(tree["features"]) if "features" in tree else None
+        if "scratch" in tree:
+            self.scratch = {"state": jax.tree.map(jnp.asarray, tree["scratch"]["state"]),
+                            "history": {k: np.array(v) for k, v in tree["scratch"]["history"].items()}}
 
         def keep(row):
             st = self.states.get(row.get("task"))
@@ -369,6 +416,13 @@ class Experiment:
                              self.config)
         for k in hist:
             hist[k][0] = np.asarray(getattr(s0, k))
+        if name == "target" and self.shared_scratch:
+            # generation 0 was evaluated for all runs (one program with the report's re-evaluations); the
+            # scratch half goes on as the donor's runs, whose history fills the scratch columns
+            s = self.config.experiment.seeds
+            state = _runs_slice(state, 0, s)
+            for k in hist:
+                hist[k][:, s:] = self.scratch["history"][k]
         self.states[name], self.history[name] = state, hist
         self.timings[f"{name}_init_s"] = round(time.time() - t0, 3)
         self._write_row(name, 0)
@@ -406,7 +460,8 @@ class Experiment:
             self._init_task(name)
         task = self.task(name)
         params = evolution.make_strategy(self.config).default_params
-        mesh = parallel.runs_mesh(n_runs(name, self.config)) if self.backend == "mjx" else None
+        runs = self._runs(name)
+        mesh = parallel.runs_mesh(runs) if self.backend == "mjx" else None
         if mesh is None:
             # Committed inputs from the first call on: a first call with uncommitted arrays and later calls
             # with the (committed) outputs of the previous chunk would compile the chunk twice.
@@ -429,7 +484,7 @@ class Experiment:
                 st = jax.tree.map(np.asarray, st)
                 self.states[name] = state
                 for k in self.history[name]:
-                    self.history[name][k][done + 1:done + 1 + n] = getattr(st, k)
+                    self.history[name][k][done + 1:done + 1 + n, :runs] = getattr(st, k)
                 done += n
                 self._seconds_per_gen = (time.time() - t0) / n
                 self.chunk_log.append({"task": name, "generation": done, "generations": n,
@@ -483,6 +538,8 @@ class Experiment:
                     self.features = np.asarray(knowledge_features(self.best_of("source"), self.config))
                     self.timings["transfer_s"] = round(time.time() - t0, 3)
                 self._run_task("target", bar, self.generations["source"])
+                if self.shared_scratch:  # all runs again for the analysis: transfer runs, then scratch
+                    self.states["target"] = _runs_concat(self.states["target"], self.scratch["state"])
         finally:
             bar.close()
             if old is not None:
@@ -530,6 +587,42 @@ def _donor_source(folder, config: Config, backend: str):
                              f"({'none is readable' if found is None else f'generation {done} of {gens}'})")
     rows = [r for r in donor.read_metrics() if r.get("task") == "source"]
     return found[0], found[1], rows
+
+
+def _donor_scratch(folder, config: Config, backend: str):
+    """``(step, {"state", "history"})``: the final state and the history of the scratch runs of run
+    ``folder``'s finished target task (``[seeds]`` runs each), read only; :class:`RunFolderError` naming what
+    differs if that run's config differs from ``config`` outside ``config.TRANSFER_ONLY``."""
+    from mjx_hexapod.config import scratch_differences
+
+    donor = RunStore.open(folder)
+    diff = scratch_differences(config, donor.config)
+    if diff:
+        named = ", ".join(f"{k}: {a!r} here vs {b!r} there" for k, (a, b) in sorted(diff.items()))
+        raise RunFolderError(f"scratch_from={folder}: its scratch runs are not this run's ({named}); only the "
+                             "fields of config.TRANSFER_ONLY may differ")
+    if donor.meta.get("backend") != backend:
+        raise RunFolderError(f"scratch_from={folder}: it ran on backend {donor.meta.get('backend')!r}, "
+                             f"this run uses {backend!r}")
+    changed = donor.version_differences()
+    if changed:
+        named = ", ".join(f"{k}: {a} there vs installed {b}" for k, (a, b) in changed.items())
+        raise RunFolderError(f"scratch_from={folder}: package versions differ ({named})")
+    reader = Experiment(donor, backend, progress=False)
+    found = donor.restore_latest([reader._template(1)], log=lambda line: None, set_aside=False)
+    gens = config.experiment.target_generations
+    done = None if found is None else int(np.asarray(found[1]["target"]["state"].generation).max())
+    if done != gens:
+        raise RunFolderError(f"scratch_from={folder}: no checkpoint there holds the finished target task "
+                             f"({'none is readable' if found is None else f'generation {done} of {gens}'})")
+    step, tree = found
+    s = config.experiment.seeds
+    if "scratch" in tree:  # the donor took its scratch runs over in turn
+        state, hist = tree["scratch"]["state"], tree["scratch"]["history"]
+    else:
+        state = _runs_slice(tree["target"]["state"], s)
+        hist = {k: v[:, s:] for k, v in tree["target"]["history"].items()}
+    return int(step), {"state": jax.tree.map(jnp.asarray, state), "history": {k: np.array(v) for k, v in hist.items()}}
 
 
 def default_out(root: str = "runs") -> Path:

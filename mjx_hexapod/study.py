@@ -70,15 +70,20 @@ def source_donor(out, cfg: Config, backend: str, index: dict) -> str | None:
 
 
 def run_study(out, base: Config, conditions, backend: str = "auto", progress: bool = True, log=print,
-              share_source: bool = True) -> dict:
+              share_source: bool = True, share_scratch: bool = True) -> dict:
     """Run (or resume) every condition into ``out/<condition>``; writes and returns ``out/study.json``.
 
     ``share_source``: a condition that differs from a finished one only in target-task fields
     (``config.TARGET_ONLY``: ``share0``, ``share5``, ``share20``, ``vectors``, ``tripod`` against
     ``default``) takes over that condition's source task instead of evolving the same one again; its
-    entry in study.json names the donor (``source_from``)."""
+    entry in study.json names the donor (``source_from``).
+
+    ``share_scratch`` (with ``share_source``): a condition that differs from the donor only in the transfer
+    (``config.TRANSFER_ONLY``: all five above) takes over its target task's scratch runs too, which it would
+    evolve again from the same keys, and evolves only its transfer runs (``scratch_from`` in study.json)."""
     from mjx_hexapod import pipeline
-    from mjx_hexapod.store import check_new_folder
+    from mjx_hexapod.config import scratch_differences
+    from mjx_hexapod.store import RunStore, check_new_folder
     from mjx_hexapod.task import resolve_backend
 
     backend = resolve_backend(backend)
@@ -104,14 +109,18 @@ def run_study(out, base: Config, conditions, backend: str = "auto", progress: bo
             else:
                 check_new_folder(folder)
                 donor = source_donor(out, cfg, backend, index) if share_source else None
-                shared = f"; the source task of {donor}" if donor else ""
-                log(f"{name}: {CONDITIONS[name] or 'defaults'}{shared} -> {folder}")
-                source_from = None
+                source_from = scratch_from = None
                 if donor:
                     entry["source_from"] = donor
                     source_from = out / index["conditions"][donor]["folder"]
+                    if share_scratch and not scratch_differences(cfg, RunStore.open(source_from).config):
+                        entry["scratch_from"] = donor
+                        scratch_from, source_from = source_from, None
+                shared = (f"; the source task{' and the scratch runs' if scratch_from else ''} of {donor}"
+                          if donor else "")
+                log(f"{name}: {CONDITIONS[name] or 'defaults'}{shared} -> {folder}")
                 pipeline.Experiment.create(folder, cfg, backend, progress=progress, log=log,
-                                           source_from=source_from).execute()
+                                           source_from=source_from, scratch_from=scratch_from).execute()
         finally:
             # every execution of a condition (an interrupted one too) adds its wall time, so a study continued
             # over several calls reports the whole time, not its last call's
@@ -125,8 +134,9 @@ def run_study(out, base: Config, conditions, backend: str = "auto", progress: bo
                                              "wall_s": round(sum(segments), 3) if segments else
                                              res.get("timings", {}).get("total_s"),
                                              "segments_s": segments}
-                if entry.get("source_from"):
-                    index["conditions"][name]["source_from"] = entry["source_from"]
+                for key in ("source_from", "scratch_from"):
+                    if entry.get(key):
+                        index["conditions"][name][key] = entry[key]
                 index_path.write_text(json.dumps(index, indent=2))
     return index
 

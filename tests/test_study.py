@@ -61,14 +61,16 @@ def test_study_runs_conditions_resumes_and_reports(tmp_path):
     assert share0["config"]["transfer"]["n_transfer"] == 0
     # with nothing transferred the two conditions of a seed start from the same population: no jumpstart
     assert share0["metrics"]["jumpstart"]["per_seed"] == [0.0, 0.0]
-    assert index["conditions"]["share0"]["source_from"] == "default"
-    assert any(line.startswith("share0: ") and "the source task of default" in line for line in logs)
+    assert index["conditions"]["share0"]["source_from"] == index["conditions"]["share0"]["scratch_from"] == "default"
+    assert any(line.startswith("share0: ") and "the source task and the scratch runs of default" in line
+               for line in logs)
     again = study.run_study(out, base, ["default"], "native", progress=False, log=logs.append)
     assert any("done already" in line for line in logs) and set(again["conditions"]) == {"default", "share0"}
-    # the shared source task is the one share0 would have evolved itself: the same results, bit for bit
+    # the shared source task and scratch runs are those share0 would have evolved itself: the same results,
+    # bit for bit
     fresh = study.run_study(tmp_path / "fresh", base, ["share0"], "native", progress=False, log=logs.append,
                             share_source=False)
-    assert "source_from" not in fresh["conditions"]["share0"]
+    assert not {"source_from", "scratch_from"} & set(fresh["conditions"]["share0"])
     alone = json.loads((tmp_path / "fresh" / "share0" / "results.json").read_text())
     assert set(alone) == set(share0)
     for key in set(alone) - {"timings", "chunks"}:
@@ -187,4 +189,50 @@ def test_a_target_only_condition_takes_over_the_finished_source_task_read_only(s
 
     with pytest.raises(RunFolderError, match="mgg.offspring: 6 here vs 4 there"):
         pipeline.Experiment.create(tmp_path / "refused", other, "native", source_from=donor_dir)
+    assert not (tmp_path / "refused").exists()
+
+
+def test_a_transfer_only_condition_takes_over_the_scratch_runs_and_evolves_only_its_transfer_runs(smoke_run,
+                                                                                                  tmp_path):
+    """A run that takes over the smoke run's scratch runs (``scratch_from``) with the smoke run's own config
+    evolves only the transfer half of the target task, interrupted and resumed on the way, and ends with
+    that run's results and metrics rows bit for bit (native backend); the donor's files stay untouched;
+    a config that differs outside ``config.TRANSFER_ONLY`` is refused before a folder is made."""
+    import numpy as np
+
+    from mjx_hexapod import pipeline
+    from mjx_hexapod.config import scratch_differences
+    from mjx_hexapod.store import RunFolderError, RunStore
+
+    donor_dir = tmp_path / "donor"
+    shutil.copytree(smoke_run[0], donor_dir)
+    before = _files(donor_dir)
+    cfg = RunStore.open(donor_dir).config
+    assert scratch_differences(study.condition_config(cfg, "share5"), cfg) == {}
+    assert "mgg.roulette" in scratch_differences(study.condition_config(cfg, "shifted"), cfg)
+
+    quiet = dict(progress=False, log=lambda line: None)
+    exp = pipeline.Experiment.create(tmp_path / "shared", cfg, "native", scratch_from=donor_dir, **quiet)
+    assert exp.shared_scratch and exp._runs("target") == cfg.experiment.seeds
+    exp._interrupt = True  # as after a Ctrl-C: the first chunk of the target task ends with a checkpoint
+    with pytest.raises(pipeline.Interrupted, match="target generation"):
+        exp.execute(handle_sigint=False)
+    exp.store.close()
+    part = pipeline.Experiment.resume(tmp_path / "shared", **quiet)
+    assert np.asarray(part.states["target"].generation).shape == (cfg.experiment.seeds,)
+    res = part.execute(handle_sigint=False)
+    meta = json.loads((tmp_path / "shared" / "config.json").read_text())
+    assert meta["scratch_from"]["folder"] == meta["source_from"]["folder"] == str(donor_dir.resolve())
+    ref = json.loads((donor_dir / "results.json").read_text())
+    assert set(res) == set(ref)
+    for key in set(ref) - {"timings", "chunks"}:
+        assert json.loads(json.dumps(res[key])) == ref[key], key
+    rows = lambda d: [{k: v for k, v in r.items() if k != "time"}
+                      for r in map(json.loads, (d / "metrics.jsonl").read_text().splitlines())]
+    assert rows(tmp_path / "shared") == rows(donor_dir)
+    assert _files(donor_dir) == before  # read only
+
+    other = override(cfg, {"mgg.roulette": "shifted"})
+    with pytest.raises(RunFolderError, match="mgg.roulette: 'shifted' here vs 'proportional' there"):
+        pipeline.Experiment.create(tmp_path / "refused", other, "native", scratch_from=donor_dir)
     assert not (tmp_path / "refused").exists()
