@@ -25,8 +25,8 @@ PRESETS = {
     # and with mgg.reevaluate 2,000 re-evaluations of parents), one source run per seed: with the paper's
     # 10 source trials the source task alone would be 8.6e9 physics steps at E = 4, 48 minutes at the
     # 3.0 M steps/s measured for flat ground on one H100 (docs/performance.md); with one trial the source is
-    # 8.6e8 steps and the target (both conditions) 1.7e9 at 2.68 M steps/s: about 16 minutes of rollouts
-    # there (an estimate from that throughput, not yet a measured run).
+    # 8.6e8 steps and the target (both conditions) 1.7e9. Measured on one H100 (2026-12-16, docs/performance.md):
+    # the default condition in 1,075 s with compilation, evaluation and report, in three resumed calls.
     "study": {"experiment.seeds": 20, "experiment.source_trials": 1, "mgg.families": 10,
               "experiment.generations": 100, "experiment.target_generations": 100, "experiment.block": 50,
               "experiment.checkpoint_every": 50},
