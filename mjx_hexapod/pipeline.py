@@ -559,34 +559,46 @@ class Experiment:
         return results
 
 
+def _open_donor(folder, config: Config, backend: str, arg: str, what: str, differences, free: str) -> "Experiment":
+    """Run ``folder`` opened read only for :func:`_donor_source` / :func:`_donor_scratch`:
+    :class:`RunFolderError` naming what differs where ``differences(config, its config)`` is not empty
+    (fields outside ``config.<free>``), or the backend or the package versions differ."""
+    donor = RunStore.open(folder)
+    diff = differences(config, donor.config)
+    if diff:
+        named = ", ".join(f"{k}: {a!r} here vs {b!r} there" for k, (a, b) in sorted(diff.items()))
+        raise RunFolderError(f"{arg}={folder}: its {what} not this run's ({named}); only the fields of "
+                             f"config.{free} may differ")
+    if donor.meta.get("backend") != backend:
+        raise RunFolderError(f"{arg}={folder}: it ran on backend {donor.meta.get('backend')!r}, "
+                             f"this run uses {backend!r}")
+    changed = donor.version_differences()
+    if changed:
+        named = ", ".join(f"{k}: {a} there vs installed {b}" for k, (a, b) in changed.items())
+        raise RunFolderError(f"{arg}={folder}: package versions differ ({named})")
+    return Experiment(donor, backend, progress=False)
+
+
+def _donor_checkpoint(reader: "Experiment", arg: str, folder, task: str, templates, generations: int):
+    """``(step, tree)`` of the donor's newest checkpoint, which must hold ``task`` finished, read only."""
+    found = reader.store.restore_latest(templates, log=lambda line: None, set_aside=False)
+    done = None if found is None else int(np.asarray(found[1][task]["state"].generation).max())
+    if done != generations:
+        raise RunFolderError(f"{arg}={folder}: no checkpoint there holds the finished {task} task "
+                             f"({'none is readable' if found is None else f'generation {done} of {generations}'})")
+    return found
+
+
 def _donor_source(folder, config: Config, backend: str):
     """``(step, checkpoint tree, source metrics rows)`` of run ``folder``'s finished source task, read only;
     :class:`RunFolderError` naming what differs if its source task is not ``config``'s."""
     from mjx_hexapod.config import source_differences
 
-    donor = RunStore.open(folder)
-    diff = source_differences(config, donor.config)
-    if diff:
-        named = ", ".join(f"{k}: {a!r} here vs {b!r} there" for k, (a, b) in sorted(diff.items()))
-        raise RunFolderError(f"source_from={folder}: its source task is not this run's ({named}); only the "
-                             "fields of config.TARGET_ONLY may differ")
-    if donor.meta.get("backend") != backend:
-        raise RunFolderError(f"source_from={folder}: it ran on backend {donor.meta.get('backend')!r}, "
-                             f"this run uses {backend!r}")
-    changed = donor.version_differences()
-    if changed:
-        named = ", ".join(f"{k}: {a} there vs installed {b}" for k, (a, b) in changed.items())
-        raise RunFolderError(f"source_from={folder}: package versions differ ({named})")
-    reader = Experiment(donor, backend, progress=False)
-    found = donor.restore_latest([reader._template(1), reader._template(0)], log=lambda line: None,
-                                 set_aside=False)
-    gens = config.experiment.generations
-    done = None if found is None else int(np.asarray(found[1]["source"]["state"].generation).max())
-    if done != gens:
-        raise RunFolderError(f"source_from={folder}: no checkpoint there holds the finished source task "
-                             f"({'none is readable' if found is None else f'generation {done} of {gens}'})")
-    rows = [r for r in donor.read_metrics() if r.get("task") == "source"]
-    return found[0], found[1], rows
+    reader = _open_donor(folder, config, backend, "source_from", "source task is", source_differences, "TARGET_ONLY")
+    step, tree = _donor_checkpoint(reader, "source_from", folder, "source",
+                                   [reader._template(1), reader._template(0)], config.experiment.generations)
+    rows = [r for r in reader.store.read_metrics() if r.get("task") == "source"]
+    return step, tree, rows
 
 
 def _donor_scratch(folder, config: Config, backend: str):
@@ -595,27 +607,10 @@ def _donor_scratch(folder, config: Config, backend: str):
     differs if that run's config differs from ``config`` outside ``config.TRANSFER_ONLY``."""
     from mjx_hexapod.config import scratch_differences
 
-    donor = RunStore.open(folder)
-    diff = scratch_differences(config, donor.config)
-    if diff:
-        named = ", ".join(f"{k}: {a!r} here vs {b!r} there" for k, (a, b) in sorted(diff.items()))
-        raise RunFolderError(f"scratch_from={folder}: its scratch runs are not this run's ({named}); only the "
-                             "fields of config.TRANSFER_ONLY may differ")
-    if donor.meta.get("backend") != backend:
-        raise RunFolderError(f"scratch_from={folder}: it ran on backend {donor.meta.get('backend')!r}, "
-                             f"this run uses {backend!r}")
-    changed = donor.version_differences()
-    if changed:
-        named = ", ".join(f"{k}: {a} there vs installed {b}" for k, (a, b) in changed.items())
-        raise RunFolderError(f"scratch_from={folder}: package versions differ ({named})")
-    reader = Experiment(donor, backend, progress=False)
-    found = donor.restore_latest([reader._template(1)], log=lambda line: None, set_aside=False)
-    gens = config.experiment.target_generations
-    done = None if found is None else int(np.asarray(found[1]["target"]["state"].generation).max())
-    if done != gens:
-        raise RunFolderError(f"scratch_from={folder}: no checkpoint there holds the finished target task "
-                             f"({'none is readable' if found is None else f'generation {done} of {gens}'})")
-    step, tree = found
+    reader = _open_donor(folder, config, backend, "scratch_from", "scratch runs are", scratch_differences,
+                         "TRANSFER_ONLY")
+    step, tree = _donor_checkpoint(reader, "scratch_from", folder, "target", [reader._template(1)],
+                                   config.experiment.target_generations)
     s = config.experiment.seeds
     if "scratch" in tree:  # the donor took its scratch runs over in turn
         state, hist = tree["scratch"]["state"], tree["scratch"]["history"]
