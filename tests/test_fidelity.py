@@ -113,3 +113,39 @@ def test_the_features_kept_in_the_checkpoint_are_the_stored_ones(smoke_run, tmp_
     bare.mkdir()
     (bare / "config.json").write_text((out / "config.json").read_text())
     assert pipeline.Experiment(RunStore.open(bare), "native", progress=False).checkpointed_features() is None
+
+
+def _start_luck():
+    import importlib.util
+    from pathlib import Path
+
+    path = Path(__file__).resolve().parents[1] / "benchmarks" / "start_luck.py"
+    spec = importlib.util.spec_from_file_location("start_luck", path)
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    return mod
+
+
+def test_start_luck_spreads_are_the_per_start_records_of_the_robust_fitness(short_config):
+    """``benchmarks/start_luck.py``: the mean of a gait's single-start records is its robust fitness over
+    those starts (``task.evaluate`` with as many samples, same key), and the summary's numbers on hand-made
+    records are the textbook ones."""
+    from mjx_hexapod.gaits import tripod_gait
+    from mjx_hexapod.task import HexapodTask
+
+    mod = _start_luck()
+    task = HexapodTask("flat", 0, short_config, "native")
+    one = tripod_gait(short_config)
+    gaits = jax.tree.map(lambda a: jnp.stack([a, a]), one)
+    key = jax.random.key(11)
+    per = mod.start_spread(task, gaits, 4, key)
+    assert per.shape == (2, 4) and np.ptp(per[0]) > 0  # the starts differ, the two copies do not
+    np.testing.assert_array_equal(per[0], per[1])
+    np.testing.assert_allclose(per.mean(1), np.asarray(task.evaluate(gaits, key, samples=4, perturb=1.0).total),
+                               rtol=1e-6)
+    s = mod.summary(np.array([3.0, 2.0]), np.array([[2.0, 4.0, 2.0, 4.0], [-2.0, 2.0, 2.0, 2.0]]), 4, -2.0)
+    assert s["mu"] == [3.0, 1.0] and s["fallen_share"] == [0.0, 0.25]
+    sd1 = np.std([2.0, 4.0, 2.0, 4.0], ddof=1)
+    assert s["sd1"][0] == sd1 and s["sdE"][0] == sd1 / 2 and s["z"][0] == 0.0
+    assert s["z"][1] == (2.0 - 1.0) / (np.std([-2.0, 2, 2, 2], ddof=1) / 2)
+    assert np.isclose(s["samples_for_5pct"][0], (sd1 / 0.15) ** 2)
