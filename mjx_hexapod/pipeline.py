@@ -243,17 +243,21 @@ class Experiment:
                                  "donor gives the source task too (it is the same one), so name one folder")
             source_from = scratch_from
         backend = resolve_backend(backend)
-        # read the donors before the folder is made: a refusal leaves nothing behind
-        scratch = None if scratch_from is None else _donor_scratch(scratch_from, config, backend)
-        donated = None if source_from is None else _donor_source(source_from, config, backend)
+        # read the donor before the folder is made: a refusal leaves nothing behind; one checkpoint of a
+        # scratch donor gives both its source task and its scratch runs
+        scratch = None
+        if scratch_from is not None:
+            *donated, scratch = _donor_scratch(scratch_from, config, backend)
+        else:
+            donated = None if source_from is None else _donor_source(source_from, config, backend)
         store = RunStore.create(out, config, backend, tasks, str(jax.devices()[0]))
         if scratch is not None:
-            store.update_meta(scratch_from={"folder": str(Path(scratch_from).resolve()), "checkpoint": scratch[0]})
+            store.update_meta(scratch_from={"folder": str(Path(scratch_from).resolve()), "checkpoint": int(donated[0])})
         exp = cls(store, backend, **kw)
         if scratch is not None:
-            exp.scratch = scratch[1]
+            exp.scratch = scratch
             exp.timings["scratch_from"] = str(scratch_from)
-            exp.log(f"scratch runs of the target task taken over from {scratch_from} (checkpoint {scratch[0]})")
+            exp.log(f"scratch runs of the target task taken over from {scratch_from} (checkpoint {donated[0]})")
         if donated is not None:
             exp._adopt(source_from, *donated)
         return exp
@@ -602,9 +606,10 @@ def _donor_source(folder, config: Config, backend: str):
 
 
 def _donor_scratch(folder, config: Config, backend: str):
-    """``(step, {"state", "history"})``: the final state and the history of the scratch runs of run
-    ``folder``'s finished target task (``[seeds]`` runs each), read only; :class:`RunFolderError` naming what
-    differs if that run's config differs from ``config`` outside ``config.TRANSFER_ONLY``."""
+    """``(step, checkpoint tree, source metrics rows, {"state", "history"})``: what :func:`_donor_source`
+    gives, and the final state and the history of the scratch runs of run ``folder``'s finished target task
+    (``[seeds]`` runs each), from one checkpoint, read only; :class:`RunFolderError` naming what differs if
+    that run's config differs from ``config`` outside ``config.TRANSFER_ONLY``."""
     from mjx_hexapod.config import scratch_differences
 
     reader = _open_donor(folder, config, backend, "scratch_from", "scratch runs are", scratch_differences,
@@ -617,7 +622,9 @@ def _donor_scratch(folder, config: Config, backend: str):
     else:
         state = _runs_slice(tree["target"]["state"], s)
         hist = {k: v[:, s:] for k, v in tree["target"]["history"].items()}
-    return int(step), {"state": jax.tree.map(jnp.asarray, state), "history": {k: np.array(v) for k, v in hist.items()}}
+    rows = [r for r in reader.store.read_metrics() if r.get("task") == "source"]
+    return step, tree, rows, {"state": jax.tree.map(jnp.asarray, state),
+                              "history": {k: np.array(v) for k, v in hist.items()}}
 
 
 def default_out(root: str = "runs") -> Path:
