@@ -164,9 +164,16 @@ REPORT_FILES = ("results.json", "second_look*.json", "config.json")
 def keep_report_data(folders, dest) -> list[Path]:
     """Copy what :func:`load_results` reads from study or run ``folders`` (study.json, each run's
     results.json, config.json and post-hoc second looks; no checkpoints, no videos) into ``dest/<name>/``,
-    so the report can be made again from ``dest`` once the run folders are gone. An existing file in
-    ``dest`` is never overwritten (a ``FileExistsError`` names it). Returns the copied folders."""
+    so the report can be made again from ``dest`` once the run folders are gone. Conditions finished since
+    the last copy are added: a file already in ``dest`` with the same bytes is left as it is, and ``study.json``
+    is replaced only by one that holds every condition of the kept one unchanged. Any other existing file is
+    never overwritten (a ``FileExistsError`` names it, and nothing is copied). Returns the copied folders."""
+    import filecmp
     import shutil
+
+    def grows(new: Path, old: Path) -> bool:  # a study index that only gained conditions
+        a, b = (json.loads(x.read_text())["conditions"] for x in (new, old))
+        return all(a.get(name) == meta for name, meta in b.items())
 
     out = []
     for f in map(Path, folders):
@@ -179,9 +186,11 @@ def keep_report_data(folders, dest) -> list[Path]:
                 continue  # unfinished: load_results leaves it out too
             sub = target / run.relative_to(f) if run != f else target
             pairs += [(p, sub / p.name) for pattern in REPORT_FILES for p in sorted(run.glob(pattern))]
-        taken = [str(b) for _, b in pairs if b.exists()]
+        pairs = [(a, b) for a, b in pairs if not (b.exists() and filecmp.cmp(a, b, shallow=False))]
+        taken = [str(b) for a, b in pairs if b.exists() and not (b.name == "study.json" and grows(a, b))]
         if taken:
-            raise FileExistsError(f"keep_report_data: {', '.join(taken[:3])} already exist(s): refusing to overwrite")
+            raise FileExistsError(f"keep_report_data: {', '.join(taken[:3])} already exist(s) with other "
+                                  "contents: refusing to overwrite")
         for a, b in pairs:
             b.parent.mkdir(parents=True, exist_ok=True)
             shutil.copy2(a, b)

@@ -44,7 +44,26 @@ def test_study_continues_runs_one_condition_and_reports(smoke_run, tmp_path):
     assert kept == [tmp_path / "kept" / "study"]
     assert not list((tmp_path / "kept").rglob("checkpoints")) and (kept[0] / "share0" / "second_look_hand.json").exists()
     assert study.results_markdown(study.load_results(kept)) == text
-    with pytest.raises(FileExistsError, match="refusing to overwrite"):
+    # copying again adds what is new and keeps what is there: the same files leave everything as it was; a
+    # condition finished since is added with the grown study.json; a kept file that differs is refused
+    before = {p: p.read_bytes() for p in kept[0].rglob("*") if p.is_file()}
+    assert study.keep_report_data([out], tmp_path / "kept") == kept
+    assert {p: p.read_bytes() for p in kept[0].rglob("*") if p.is_file()} == before
+    shutil.copytree(out / "share0", out / "share5", ignore=shutil.ignore_patterns("checkpoints"))
+    index = json.loads((out / "study.json").read_text())
+    index["conditions"]["share5"] = dict(index["conditions"]["share0"], folder="share5")
+    (out / "study.json").write_text(json.dumps(index))
+    study.keep_report_data([out], tmp_path / "kept")
+    assert (kept[0] / "share5" / "results.json").exists()
+    assert json.loads((kept[0] / "study.json").read_text()) == index
+    (out / "share0" / "second_look_hand.json").write_text(json.dumps(dict(look, command="changed")))
+    with pytest.raises(FileExistsError, match="share0/second_look_hand.json .*refusing to overwrite"):
+        study.keep_report_data([out], tmp_path / "kept")
+    assert json.loads((kept[0] / "share0" / "second_look_hand.json").read_text()) == look
+    del index["conditions"]["default"]  # an index that lost a condition is not a continuation: refused too
+    (out / "study.json").write_text(json.dumps(index))
+    (out / "share0" / "second_look_hand.json").write_text(json.dumps(look))
+    with pytest.raises(FileExistsError, match="study.json"):
         study.keep_report_data([out], tmp_path / "kept")
 
 
