@@ -345,7 +345,9 @@ def results_markdown(results: dict, figures_dir: Path | None = None, title: str 
         for name, label in conds.items():
             res = results[label]
             m = res["metrics"]
-            cell = lambda k: f"{m[k]['mean']:+.3g} (p {m[k]['p_holm']:.2g})"
+            # evaluations saved run into the thousands: whole numbers there, not 1.11e+03
+            cell = lambda k: (f"{m[k]['mean']:+.0f}" if abs(m[k]["mean"]) >= 100 else f"{m[k]['mean']:+.3g}") + \
+                f" (p {m[k]['p_holm']:.2g})"
             looks = []
             posthoc = res.get("_posthoc_looks", {})
             best_look = {w: second_look_rows(posthoc[max(posthoc)], w) for w in ("final", "initial")} \
