@@ -2,6 +2,7 @@
 
     python experiments/report.py runs/study runs/paper-gpu --out docs/results.md
     python experiments/report.py runs/study --keep-data docs/data --out docs/results.md   # and keep its data
+    python experiments/report.py docs/data/gpu-study-full --update --out docs/results.md  # only these sections
 
 Reads each folder's results.json (a study folder: every condition in it)
 without writing there; figures go to the img/ folder beside --out.
@@ -27,7 +28,19 @@ def main(argv=None) -> int:
                    help="also copy the JSON the report reads (results.json, study.json, config.json, second "
                         "looks) into DEST/<folder name>/, to make the report again from DEST once the run "
                         "folders are gone (docs/data/)")
+    p.add_argument("--update", action="store_true",
+                   help="splice the sections of these folders into the existing --out (same headings replaced, "
+                        "new conditions beside their study, every other section kept as it is) instead of "
+                        "writing a report of these folders alone; the text above the first section is kept "
+                        "unless --preamble is given")
     a = p.parse_args(argv)
+    if a.update and a.baselines:
+        print("error: --update keeps the baselines sections of --out as they are; make them with a full report",
+              file=sys.stderr)
+        return 2
+    if a.update and not a.out.exists():
+        print(f"error: --update: {a.out} does not exist (leave out --update to write a new report)", file=sys.stderr)
+        return 2
     if a.keep_data is not None:
         try:
             kept = study.keep_report_data(a.folders, a.keep_data)
@@ -42,8 +55,10 @@ def main(argv=None) -> int:
         text = head + "\n\n" + a.preamble.read_text().strip() + "\n\n" + rest
     for folder in a.baselines:
         text = text.rstrip("\n") + "\n\n" + study.baselines_section(folder, a.out.parent / "img") + "\n"
+    if a.update:
+        text = study.update_report(a.out.read_text(), text, keep_head=a.preamble is None)
     a.out.write_text(text)
-    print(f"wrote {a.out} ({len(results)} result sets)")
+    print(f"{'updated' if a.update else 'wrote'} {a.out} ({len(results)} result sets)")
     return 0
 
 

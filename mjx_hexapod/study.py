@@ -298,6 +298,9 @@ def second_look_tables(res: dict, rows: dict) -> list:
     return lines
 
 
+CLAIMS_HEADER = "| the paper says | we measure | holds here? |"
+
+
 def results_markdown(results: dict, figures_dir: Path | None = None, title: str = "Results") -> str:
     """``docs/results.md`` from ``{label: results dict}`` (see :func:`load_results`)."""
     lines = [f"# {title}", "",
@@ -316,7 +319,7 @@ def results_markdown(results: dict, figures_dir: Path | None = None, title: str 
                   f"families, {len(res['evaluations']) - 1} + {len(res['target']['evaluations']) - 1} generations, "
                   f"{res['evaluations'][-1]} evaluations per source run, backend {res['backend']}; "
                   f"{fidelity_line(res)}.", "",
-                  "| the paper says | we measure | holds here? |", "|---|---|---|"]
+                  CLAIMS_HEADER, "|---|---|---|"]
         for claim, ours, holds in claim_rows(res):
             lines.append(f"| {claim} | {ours} | {holds} |")
         lines.append("")
@@ -371,6 +374,86 @@ def results_markdown(results: dict, figures_dir: Path | None = None, title: str 
     if figures_dir is not None:
         lines += figures(results, Path(figures_dir))
     return "\n".join(lines) + "\n"
+
+
+def _sections(text: str) -> tuple[str, list]:
+    """``(head, [(heading, part), ...])``: a markdown text split at its ``## `` headings (each part keeps its own)."""
+    import re
+
+    parts = re.split(r"(?m)^(?=## )", text)
+    return parts[0], [(part.split("\n", 1)[0][3:].strip(), part.rstrip("\n") + "\n\n") for part in parts[1:]]
+
+
+def update_report(old: str, new: str, keep_head: bool = True) -> str:
+    """Splice a report made from some folders (``new``, :func:`results_markdown`) into an existing one (``old``).
+
+    A result section of ``new`` replaces the section of ``old`` with the same heading, where the text
+    stands; one that ``old`` lacks follows the last section of its study folder there (a new study leads).
+    The ablation table of a study (``## Ablations`` or ``## Ablations (folder)``) is kept as
+    ``Ablations (folder)`` and replaces the one of that folder, or stands before the other ablation
+    tables. Figures: each result's image lines replace its old ones, new ones stand with their study.
+    Every other section of ``old`` (other studies, baselines, sections written by hand) is kept as it
+    is, in its place; ``keep_head`` keeps ``old``'s text above the first section, else ``new``'s.
+    """
+    head_old, old_parts = _sections(old)
+    head_new, new_parts = _sections(new)
+    is_result = lambda part: CLAIMS_HEADER in part  # a run's or a condition's section (claims table)
+    results = [(h, part) for h, part in new_parts if is_result(part)]
+    folders = list(dict.fromkeys(h.split("/", 1)[0] for h, _ in results))
+    ablations = {}
+    for h, part in new_parts:
+        if h == "Ablations" and len(folders) == 1:
+            h, part = f"Ablations ({folders[0]})", part.replace("## Ablations", f"## Ablations ({folders[0]})", 1)
+        if h.startswith("Ablations ("):
+            ablations[h] = part
+    new_figs = {}  # result label -> its image lines
+    for h, part in new_parts:
+        if h == "Figures":
+            for line in part.splitlines():
+                for label, _ in results:
+                    if f"(img/results_{label.replace('/', '_')}_" in line:
+                        new_figs.setdefault(label, []).append(line)
+    out = [(h, part) for h, part in old_parts]
+    headings = [h for h, _ in out]
+    for label, part in results:
+        if label in headings:
+            out[headings.index(label)] = (label, part)
+            continue
+        folder = label.split("/", 1)[0]
+        same = [i for i, h in enumerate(headings) if "/" in label and h.split("/", 1)[0] == folder
+                and is_result(out[i][1])]
+        firsts = [i for i, (h, part) in enumerate(out) if is_result(part)]
+        at = same[-1] + 1 if same else (firsts[0] if firsts else len(out))
+        out.insert(at, (label, part))
+        headings.insert(at, label)
+    for h, part in ablations.items():
+        if h in headings:
+            out[headings.index(h)] = (h, part)
+        else:
+            others = [i for i, x in enumerate(headings) if x.startswith("Ablations")]
+            at = others[0] if others else (headings.index("Figures") if "Figures" in headings else len(out))
+            out.insert(at, (h, part))
+            headings.insert(at, h)
+    if new_figs:
+        old_figs: dict = {}  # label (None: an image of no result section) -> its lines, as they stand
+        if "Figures" in headings:
+            for line in out[headings.index("Figures")][1].splitlines()[1:]:
+                if line.strip():
+                    label = next((h for h in headings if f"(img/results_{h.replace('/', '_')}_" in line), None)
+                    old_figs.setdefault(label, []).append(line)
+        groups = {**{k: v for k, v in old_figs.items() if k is not None}, **new_figs}
+        body = ["## Figures", ""]
+        for label in (h for h in headings if h in groups):
+            body += groups[label] + [""]
+        body += old_figs.get(None, [])
+        part = "\n".join(body).rstrip("\n") + "\n\n"
+        if "Figures" in headings:
+            out[headings.index("Figures")] = ("Figures", part)
+        else:
+            out.append(("Figures", part))
+            headings.append("Figures")
+    head = head_old if keep_head else head_new
+    return (head.rstrip("\n") + "\n\n" + "".join(part for _, part in out)).rstrip("\n") + "\n"
 
 
 def figures(results: dict, folder: Path) -> list:

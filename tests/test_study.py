@@ -255,3 +255,67 @@ def test_a_transfer_only_condition_takes_over_the_scratch_runs_and_evolves_only_
     with pytest.raises(RunFolderError, match="mgg.roulette: 'shifted' here vs 'proportional' there"):
         pipeline.Experiment.create(tmp_path / "refused", other, "native", scratch_from=donor_dir)
     assert not (tmp_path / "refused").exists()
+
+
+def test_update_report_splices_new_sections_into_an_existing_report_and_keeps_the_rest():
+    """Hand-made reports: what is replaced, where new conditions, tables and figures go, what stays."""
+    fig = lambda label, n: f"![results_{label}_fig{n}.png](img/results_{label}_fig{n}.png)"
+    claims = study.CLAIMS_HEADER  # what makes a section a result section
+    old = "\n".join([
+        "# T", "", "old head", "",
+        "## a/default", "", "A0", claims, "",
+        "## a/x", "", "X0", claims, "",
+        "## b/default", "", "B0", claims, "",
+        "## Ablations (b)", "", "AB0", "",
+        "## Figures", "", fig("a_default", 11), fig("a_default", 14), "", fig("b_default", 11), "",
+        "![baselines_z.png](img/baselines_z.png)", "",
+        "## Baselines at equal evaluations", "", "first baselines", "",
+        "## Baselines at equal evaluations", "", "second baselines", "",
+        "## Notes", "", "written by hand", ""])
+    new = "\n".join([
+        "# T", "", "new head", "",
+        "## a/default", "", "A1", claims, "",
+        "## a/y", "", "Y1", claims, "",
+        "## Ablations", "", "AA1", "",
+        "## Figures", "", fig("a_default", 11), "", fig("a_y", 11), fig("a_y", 14), ""])
+    text = study.update_report(old, new)
+    headings = [line[3:] for line in text.splitlines() if line.startswith("## ")]
+    assert headings == ["a/default", "a/x", "a/y", "b/default", "Ablations (a)", "Ablations (b)", "Figures",
+                        "Baselines at equal evaluations", "Baselines at equal evaluations", "Notes"]
+    body = lambda h: study._sections(text)[1][headings.index(h)][1]
+    assert "A1" in body("a/default") and "A0" not in text and "X0" in body("a/x") and "Y1" in body("a/y")
+    assert body("Ablations (a)").startswith("## Ablations (a)\n\nAA1") and "AB0" in body("Ablations (b)")
+    assert [line for line in body("Figures").splitlines() if line] == [
+        "## Figures", fig("a_default", 11), fig("a_y", 11), fig("a_y", 14), fig("b_default", 11),
+        "![baselines_z.png](img/baselines_z.png)"]
+    assert "first baselines" in text and "second baselines" in text and text.index("first") < text.index("second")
+    assert "written by hand" in body("Notes") and "old head" in text and "new head" not in text
+    assert study.update_report(text, new) == text  # the same update again changes nothing
+    assert "new head" in study.update_report(old, new, keep_head=False)
+    # a study that the report does not hold yet leads, before the first result section
+    other = new.replace("## a/default", "## c/default").replace("## a/y", "## c/y").replace("a_", "c_")
+    headings = [line[3:] for line in study.update_report(old, other).splitlines() if line.startswith("## ")]
+    assert headings[:5] == ["c/default", "c/y", "a/default", "a/x", "b/default"]
+    assert headings.index("Ablations (c)") < headings.index("Ablations (b)")
+
+
+def test_report_cli_updates_an_existing_report_and_refuses_what_it_cannot_do(smoke_run, tmp_path, capsys):
+    import importlib.util
+    from pathlib import Path
+
+    spec = importlib.util.spec_from_file_location("report_cli", Path(__file__).parents[1] / "experiments" / "report.py")
+    report = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(report)
+    doc = tmp_path / "docs" / "results.md"
+    assert report.main([str(smoke_run[0]), "--update", "--out", str(doc)]) == 2
+    assert "does not exist" in capsys.readouterr().err and not doc.exists()
+    doc.parent.mkdir()
+    doc.write_text("# Mine\n\nmy preamble\n\n## Notes\n\nwritten by hand\n")
+    assert report.main([str(smoke_run[0]), "--update", "--out", str(doc), "--baselines", str(tmp_path)]) == 2
+    assert "baselines" in capsys.readouterr().err and doc.read_text().endswith("written by hand\n")
+    assert report.main([str(smoke_run[0]), "--update", "--out", str(doc)]) == 0
+    text = doc.read_text()
+    assert text.startswith("# Mine\n\nmy preamble\n\n## Notes\n\nwritten by hand\n\n## run\n")
+    assert study.CLAIMS_HEADER in text and "![results_run_fig11.png](img/results_run_fig11.png)" in text
+    assert (doc.parent / "img" / "results_run_fig11.png").exists()
+    assert report.main([str(smoke_run[0]), "--update", "--out", str(doc)]) == 0 and doc.read_text() == text
