@@ -376,6 +376,15 @@ def results_markdown(results: dict, figures_dir: Path | None = None, title: str 
     return "\n".join(lines) + "\n"
 
 
+def _figure_label(line: str, labels) -> str | None:
+    """The result label among ``labels`` whose figure (``img/results_<label, / as _>_figN.png``) ``line`` shows."""
+    import re
+
+    found = re.search(r"\(img/results_(.+)_fig\d+\.png\)", line)
+    slugs = {label.replace("/", "_"): label for label in labels}
+    return slugs.get(found.group(1)) if found else None
+
+
 def _sections(text: str) -> tuple[str, list]:
     """``(head, [(heading, part), ...])``: a markdown text split at its ``## `` headings (each part keeps its own)."""
     import re
@@ -410,9 +419,9 @@ def update_report(old: str, new: str, keep_head: bool = True) -> str:
     for h, part in new_parts:
         if h == "Figures":
             for line in part.splitlines():
-                for label, _ in results:
-                    if f"(img/results_{label.replace('/', '_')}_" in line:
-                        new_figs.setdefault(label, []).append(line)
+                label = _figure_label(line, [x for x, _ in results])
+                if label is not None:
+                    new_figs.setdefault(label, []).append(line)
     out = [(h, part) for h, part in old_parts]
     headings = [h for h, _ in out]
     for label, part in results:
@@ -439,8 +448,7 @@ def update_report(old: str, new: str, keep_head: bool = True) -> str:
         if "Figures" in headings:
             for line in out[headings.index("Figures")][1].splitlines()[1:]:
                 if line.strip():
-                    label = next((h for h in headings if f"(img/results_{h.replace('/', '_')}_" in line), None)
-                    old_figs.setdefault(label, []).append(line)
+                    old_figs.setdefault(_figure_label(line, headings), []).append(line)
         groups = {**{k: v for k, v in old_figs.items() if k is not None}, **new_figs}
         body = ["## Figures", ""]
         for label in (h for h in headings if h in groups):

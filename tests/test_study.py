@@ -297,6 +297,12 @@ def test_update_report_splices_new_sections_into_an_existing_report_and_keeps_th
     headings = [line[3:] for line in study.update_report(old, other).splitlines() if line.startswith("## ")]
     assert headings[:5] == ["c/default", "c/y", "a/default", "a/x", "b/default"]
     assert headings.index("Ablations (c)") < headings.index("Ablations (b)")
+    # a condition whose name begins with another's (a/x_y, a/x) keeps its own figures: updated again with
+    # one figure of a/x_y, that one replaces both of its old ones
+    more = new.replace("## a/y", "## a/x_y").replace("a_y_", "a_x_y_")
+    again = study.update_report(study.update_report(old, more), more.replace(fig("a_x_y", 14), ""))
+    figs = study._sections(again)[1][-4][1]
+    assert figs.count(fig("a_x_y", 11)) == 1 and fig("a_x_y", 14) not in figs
 
 
 def test_report_cli_updates_an_existing_report_and_refuses_what_it_cannot_do(smoke_run, tmp_path, capsys):
