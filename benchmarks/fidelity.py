@@ -43,19 +43,36 @@ def main():
     p.add_argument("--starts", type=int, default=None, help="fresh starts per gait (default: the run's fidelity_starts)")
     p.add_argument("--groups", choices=("final", "initial", "all"), default="all",
                    help="final: the best gaits at the end; initial: the initial populations' best (jumpstart)")
+    p.add_argument("--validate", action="store_true",
+                   help="choose and score each target run's best gait on fresh starts first (the validation of "
+                        "mjx_hexapod.evaluation.validate, from the run's last checkpoint), as a run at this "
+                        "version does; for runs made before it")
+    p.add_argument("--validation-starts", type=int, default=None, help="default: the run's (8 for older runs)")
+    p.add_argument("--validation-candidates", type=int, default=None, help="default: the run's (5 for older runs)")
     p.add_argument("--json", type=Path, default=None)
     a = p.parse_args()
     store = RunStore.open(a.run_dir)
     res = json.loads((a.run_dir / "results.json").read_text())
-    if a.starts:
-        store.config = override(store.config, {"experiment.fidelity_starts": a.starts})
+    changes = {"experiment.fidelity_starts": a.starts, "experiment.validation_starts": a.validation_starts,
+               "experiment.validation_candidates": a.validation_candidates}
+    changes = {k: v for k, v in changes.items() if v is not None}
+    if changes:
+        store.config = override(store.config, changes)
     exp = pipeline.Experiment(store, a.backend or store.meta["backend"], progress=False)
     groups = {}
     if a.groups in ("final", "all"):
         for name, rec in res["best_gaits"].items():
             task = "source" if name == "source" else "target"
             g = Chromosome(jnp.asarray(rec["postures"], jnp.float32), jnp.asarray(rec["length"], jnp.int32))
-            groups[name] = (task, g, rec["ga_fitness"])
+            groups[name] = (task, g, rec.get("fitness", rec["ga_fitness"]))
+    validation = None
+    if a.validate:
+        if "target" not in res or store.config.experiment.validation_starts < 1:
+            p.error("--validate: the run has no target task, or --validation-starts is 0")
+        exp.load_final()
+        validated, validation = evaluation.validate(exp, jax.random.fold_in(evaluation.report_key(exp.config), 3))
+        if a.groups in ("final", "all"):
+            groups.update(validated)
     initial_check = None
     if a.groups in ("initial", "all") and "target" in res:
         features = run_features(res, exp)
@@ -68,7 +85,8 @@ def main():
     print(f"run folder {a.run_dir} (backend {exp.backend})")
     look = {"fidelity": fid, "backend": exp.backend,
             "command": "python benchmarks/fidelity.py " + " ".join(sys.argv[1:]),
-            **({"initial_check": initial_check} if initial_check else {})}
+            **({"initial_check": initial_check} if initial_check else {}),
+            **({"validation": analysis.validation_section(validation)} if validation else {})}
     print(analysis.summary_table(look))
     o = fid["overall"]
     print(f"overall (other backend and converged solver): median drop {o['median_drop']:+.1%}, "

@@ -40,9 +40,20 @@ def failures(history: dict) -> dict:
             "failed_share": float(f.sum() / max(n, 1))}
 
 
-def gait_record(gaits, fitness) -> dict:
+def gait_record(gaits, ga_fitness, fitness=None) -> dict:
+    """A best gait as saved: its postures, lengths, GA fitness and the fitness reported for it (the validation
+    score where the gait was validated, else the GA fitness)."""
+    ga = np.asarray(ga_fitness, float).tolist()
     return {"postures": np.asarray(gaits.postures).tolist(), "length": np.asarray(gaits.length).tolist(),
-            "ga_fitness": np.asarray(fitness, float).tolist()}
+            "ga_fitness": ga, "fitness": ga if fitness is None else np.asarray(fitness, float).tolist()}
+
+
+def validation_section(val: dict) -> dict:
+    """The validation record (:func:`mjx_hexapod.evaluation.validate`) and the asymptotic comparison on the
+    scored fitness: each seed's validated best gait with transfer against without."""
+    t = np.asarray(val["target_transfer"]["fitness"], float)
+    s = np.asarray(val["target_scratch"]["fitness"], float)
+    return {**val, "difference": metrics.paired_stats(t, s)}
 
 
 def source_section(hs: dict, config: Config) -> dict:
@@ -99,9 +110,12 @@ def results(history: dict, config: Config, tasks, evals: dict, backend: str) -> 
                          "failures": failures(ht)}
         res["metrics"] = m
         res["verdict"] = metrics.verdict(m)
+        val = evals.get("validation")
         for name in ("target_transfer", "target_scratch"):
             _, g, f = best[name]
-            res["best_gaits"][name] = gait_record(g, f)
+            res["best_gaits"][name] = gait_record(g, val[name]["ga"], f) if val else gait_record(g, f)
+        if val:
+            res["validation"] = validation_section(val)
         if "generalisation" in evals:
             res["generalisation"] = generalisation_section(evals["generalisation"], tb[:, -1], sb[:, -1],
                                                            terrain_seeds(config))
@@ -152,10 +166,23 @@ def summary_table(res: dict) -> str:
         if g:
             lines.append(f"generalisation to {len(g['terrain_seeds'])} unseen terrains: transfer "
                          f"{g['transfer_mean']:.3f}, scratch {g['scratch_mean']:.3f} (p = {g['test']['p_value']:.3g})")
+    val = res.get("validation")
+    if val:
+        n = len(val["target_transfer"]["rank"]) + len(val["target_scratch"]["rank"])
+        moved = sum(int(x > 0) for g in ("target_transfer", "target_scratch") for x in val[g]["rank"])
+        d = val["difference"]
+        lines.append(f"validation: each target run's best gait chosen among its {val['candidates']} best by GA "
+                     f"fitness on {val['rollouts_per_gait']} fresh rollouts and scored on {val['rollouts_per_gait']} "
+                     f"others; the GA's best lost {val['target_transfer']['median_ga_best_drop']:+.1%} (transfer) "
+                     f"and {val['target_scratch']['median_ga_best_drop']:+.1%} (scratch) of its GA fitness "
+                     f"there (median); another candidate chosen in {moved} of {n} runs; scored fitness, "
+                     f"transfer - scratch: {d['mean']:+.3f} (p = {d['p_value']:.3g})")
     fid = res.get("fidelity")
     if fid:
-        lines.append("fidelity (best gaits simulated again; drop = (GA - re-evaluated) / |GA|; in brackets the "
-                     "drop against the run's own physics from the same starts, i.e. what the simulator changes):")
+        lines.append("fidelity (best gaits simulated again; drop = (reported - re-evaluated) / |reported|, the "
+                     "reported fitness being the GA fitness, or the validation score of validated target gaits; "
+                     "in brackets the drop against the run's own physics from the same starts, i.e. what the "
+                     "simulator changes):")
         for name, checks in fid.items():
             if name == "overall":
                 continue

@@ -169,6 +169,11 @@ class ExperimentConfig:
     threshold_frac: float = F(0.9, "time to threshold: fraction of the scratch runs' mean final best (shifted by worst)")
     fidelity: bool = F(True, "re-evaluate the best gaits: other backend, converged solver, fresh starts, unseen terrains")
     fidelity_starts: int = F(8, "fresh perturbed starts per best gait in the fidelity check")
+    validation_starts: int = F(8, "fresh starts (fitness.samples rollouts each) on which each target run's best "
+                                  "gait is chosen among validation_candidates, and as many others on which it is "
+                                  "scored (the fitness reported for it); 0: the GA's best and its GA fitness")
+    validation_candidates: int = F(5, "best individuals of each final target population (by GA fitness) compared "
+                                      "in the validation")
     video: bool = F(True, "render MP4 videos of the best source and target gaits")
     native_threads: int = F(0, "threads of the native simulator (0: all cores)")
 
@@ -259,7 +264,7 @@ def override(config: Config, dotted: Mapping[str, Any]) -> Config:
 # Fields the source task (flat ground) never reads: runs whose configs differ only in these evolve the same
 # source gaits from the same keys (experiments/source.py hides them; a study shares one source among them).
 TARGET_ONLY = ("terrain.", "transfer.", "experiment.target_generations", "experiment.terrain_seed",
-               "experiment.generalisation_terrains", "experiment.threshold_frac")
+               "experiment.generalisation_terrains", "experiment.threshold_frac", "experiment.validation_")
 
 
 def source_differences(a: Config, b: Config) -> dict[str, tuple]:
@@ -433,6 +438,9 @@ def validate(c: Config) -> Config:
     _check(e.generalisation_terrains >= 0, "experiment.generalisation_terrains", e.generalisation_terrains, ">= 0")
     _check(0 < e.threshold_frac <= 1, "experiment.threshold_frac", e.threshold_frac, "(0, 1]")
     _check(1 <= e.fidelity_starts <= 256, "experiment.fidelity_starts", e.fidelity_starts, "1..256")
+    _check(0 <= e.validation_starts <= 256, "experiment.validation_starts", e.validation_starts, "0..256")
+    _check(1 <= e.validation_candidates <= g.population, "experiment.validation_candidates",
+           e.validation_candidates, f"1..mgg.population ({g.population})")
     _check(e.native_threads >= 0, "experiment.native_threads", e.native_threads, ">= 0")
     return c
 

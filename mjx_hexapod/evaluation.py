@@ -34,6 +34,7 @@ fitness, and rendered from exactly those states.
 from __future__ import annotations
 
 import dataclasses
+import time
 
 import jax
 import jax.numpy as jnp
@@ -252,6 +253,59 @@ def best_gaits(experiment) -> dict:
     return out
 
 
+def validate(experiment, key) -> tuple[dict, dict]:
+    """Each target run's best gait chosen, and scored, on fresh starts instead of by its GA fitness.
+
+    The GA's best individual is the one whose ``fitness.samples`` draws went best among thousands: on rough
+    ground its GA fitness stands about 1.5 standard deviations of its own estimate above its mean (the
+    winner's curse; ``benchmarks/start_luck.py``). Here the ``experiment.validation_candidates`` best
+    individuals of each final population (by GA fitness) are evaluated from ``experiment.validation_starts``
+    fresh starts each (the selection set, common to all candidates); the best of them on that set is the
+    run's best gait, and ``validation_starts`` other fresh starts score it (the scoring set). The score is
+    the fitness reported for the gait: chosen on one set of starts and scored on another, it carries no
+    selection of its own. Runs on the run's backend with its packed program (no compilation).
+
+    Returns ``(groups, record)``: ``groups`` = ``{"target_transfer" | "target_scratch": ("target",
+    Chromosome[S], scored fitness[S])}``; ``record`` per group: the chosen gait's GA fitness (``ga``), its
+    score (``fitness``), its GA rank among the candidates (``rank``, 0 = the GA's best), the GA's best's GA
+    fitness and its mean on the selection set (``ga_best``, ``ga_best_selection``) and the relative drop
+    between them (``ga_best_drop``: what the GA's best loses on fresh starts), the scoring set's failed
+    rollouts; ``candidates``, ``starts``.
+    """
+    cfg = experiment.config
+    e = cfg.experiment
+    state = experiment.states["target"]
+    fit = np.asarray(state.fitness)  # [R, P]: the GA's estimates of the final populations
+    r, p = fit.shape
+    k = min(e.validation_candidates, p)
+    order = np.argsort(-fit, axis=1, kind="stable")[:, :k]  # [R, k], GA rank order
+    pop = jax.tree.map(np.asarray, state.population)
+    rows = np.repeat(np.arange(r), k)
+    candidates = jax.tree.map(lambda x: x[rows, order.reshape(-1)], pop)  # Chromosome[R k]
+    task, packed = experiment.task("target"), experiment.packed("target")
+    selection = packed(task, candidates, e.validation_starts, jax.random.fold_in(key, 0))
+    sel = selection.total.mean(1).reshape(r, k)
+    rank = sel.argmax(1)
+    idx = order[np.arange(r), rank]
+    chosen = jax.tree.map(lambda x: x[np.arange(r), idx], pop)
+    scoring = packed(task, chosen, e.validation_starts, jax.random.fold_in(key, 1))
+    score = scoring.total.mean(1)
+    s = e.seeds
+    groups, record = {}, {"candidates": int(k), "starts": int(e.validation_starts),
+                          "rollouts_per_gait": int(e.validation_starts * cfg.fitness.samples)}
+    for name, sl in (("target_transfer", slice(0, s)), ("target_scratch", slice(s, 2 * s))):
+        groups[name] = ("target", jax.tree.map(lambda x: x[sl], chosen), score[sl])
+        ga_best, ga_best_sel = fit[sl].max(1), sel[sl, 0]  # candidate 0 is the GA's best
+        record[name] = {"ga": fit[np.arange(r), idx][sl].tolist(), "fitness": score[sl].tolist(),
+                        "selection": sel[sl, :].tolist(), "rank": rank[sl].tolist(),
+                        "ga_best": ga_best.tolist(), "ga_best_selection": ga_best_sel.tolist(),
+                        "ga_best_drop": relative_drop(ga_best, ga_best_sel).tolist(),
+                        "median_ga_best_drop": float(np.median(relative_drop(ga_best, ga_best_sel))),
+                        "failed_rollouts": np.asarray(scoring.failures)[sl].sum(1).astype(int).tolist(),
+                        "causes": _causes(jax.tree.map(lambda x: x[sl], scoring))}
+    return groups, record
+
+
 def initial_best(experiment, features=None, recorded=None) -> tuple[dict, dict]:
     """The best gait of each target run's initial population, the gaits the jumpstart compares.
 
@@ -281,13 +335,27 @@ def initial_best(experiment, features=None, recorded=None) -> tuple[dict, dict]:
     return groups, check
 
 
+def report_key(config: Config):
+    """The key of a run's report simulations (validation ``fold_in(., 3)``, fidelity ``fold_in(., 1)``)."""
+    return jax.random.fold_in(jax.random.key(config.experiment.terrain_seed), 99)
+
+
 def evaluate_run(experiment) -> dict:
     """Every simulation the report needs, after the search: returns a dict of plain arrays and records."""
     cfg = experiment.config
     e = cfg.experiment
-    key = jax.random.fold_in(jax.random.key(e.terrain_seed), 99)
+    key = report_key(cfg)
     groups = best_gaits(experiment)
+    if "target" in experiment.tasks and experiment.states.get("target") is not None and e.validation_starts > 0:
+        t0 = time.time()
+        validated, out_validation = validate(experiment, jax.random.fold_in(key, 3))
+        experiment.timings["validation_s"] = round(time.time() - t0, 3)
+        groups.update(validated)
+    else:
+        out_validation = None
     out = {"best": {n: (t, jax.tree.map(np.asarray, g), np.asarray(f)) for n, (t, g, f) in groups.items()}}
+    if out_validation is not None:
+        out["validation"] = out_validation
     if "target" in experiment.tasks and experiment.features is not None:
         out["features"] = np.asarray(experiment.features)
     if e.fidelity:

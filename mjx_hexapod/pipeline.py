@@ -382,6 +382,24 @@ class Experiment:
         found = self.store.restore_latest([self._template(1)], log=lambda line: None, set_aside=False)
         return None if found is None else np.asarray(found[1]["features"])
 
+    def load_final(self) -> None:
+        """The finished run's final states from its newest checkpoint, read only (a post-hoc look such as
+        ``benchmarks/fidelity.py --validate``): the target task with all its runs (a taken-over scratch half
+        joined). :class:`RunFolderError` if no checkpoint holds the finished target task."""
+        found = self.store.restore_latest([self._template(1)], log=lambda line: None, set_aside=False)
+        done = None if found is None else int(np.asarray(found[1]["target"]["state"].generation).max())
+        if done != self.generations["target"]:
+            raise RunFolderError(f"{self.out}: no checkpoint holds the finished target task "
+                                 f"({'none is readable' if found is None else f'generation {done}'})")
+        tree = found[1]
+        for t in TASKS:
+            self.states[t] = jax.tree.map(jnp.asarray, tree[t]["state"])
+            self.history[t] = {k: np.array(v) for k, v in tree[t]["history"].items()}
+        self.features = np.asarray(tree["features"])
+        if "scratch" in tree:
+            self.states["target"] = _runs_concat(self.states["target"],
+                                                 jax.tree.map(jnp.asarray, tree["scratch"]["state"]))
+
     def restore(self) -> None:
         """Load the newest complete checkpoint; fall back to older ones if it is unreadable."""
         found = self.store.restore_latest([self._template(1), self._template(0)], log=self.log)

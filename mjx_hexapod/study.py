@@ -254,12 +254,30 @@ def claim_rows(res: dict) -> list:
         rows.append(("'calculation cost can be reduced' counting the source task's cost",
                      f"time to threshold {_fmt_metric(tc['time_to_threshold'])}; area ratio {tc['area_ratio']['mean']:+.3f}",
                      "yes" if tc["time_to_threshold"]["mean"] > 0 and tc["time_to_threshold"]["p_value"] < 0.05 else "no"))
+    val = validation_of(res)
+    if val:
+        d = val["difference"]
+        rows.append(("(ours) final gaits validated: each run's best chosen among its "
+                     f"{val['candidates']} best on {val['rollouts_per_gait']} fresh rollouts, scored on as many others",
+                     f"transfer - scratch {_fmt_metric(d)}; the GA's best lost "
+                     f"{100 * val['target_transfer']['median_ga_best_drop']:.1f}% / "
+                     f"{100 * val['target_scratch']['median_ga_best_drop']:.1f}% (transfer / scratch, median) of its "
+                     "GA fitness on fresh starts", "-"))
     gen = res.get("generalisation") or {}
     if gen:
         rows.append(("(ours) generalisation to unseen rough terrains",
                      f"transfer {gen['transfer_mean']:.2f} vs scratch {gen['scratch_mean']:.2f}, "
                      f"p = {gen['test']['p_value']:.3g}", "-"))
     return rows
+
+
+def validation_of(res: dict) -> dict | None:
+    """The validation of a run's final target gaits: its own (``results.json``), else a post-hoc look's
+    (``benchmarks/fidelity.py --validate``), else None."""
+    if res.get("validation"):
+        return res["validation"]
+    looks = [v["validation"] for _, v in sorted(res.get("_posthoc_looks", {}).items()) if v.get("validation")]
+    return looks[-1] if looks else None
 
 
 def fidelity_line(res: dict) -> str:
@@ -284,9 +302,12 @@ def second_look_tables(res: dict, rows: dict) -> list:
         second = rows.get(which)
         if not second:
             continue
-        # every check of a group records the same GA fitness
+        # every check of a group records the same reported fitness: the GA's, or the validation score of
+        # validated final gaits
         gt, gs = (np.asarray(next(iter(res["fidelity"][g].values()))["ga"], float) for g in SECOND_LOOK_GROUPS[which])
-        lines += [f"Second look at the {what}; GA fitness {gt.mean():.3f} against {gs.mean():.3f}, difference "
+        kind = "validated (scored)" if which == "final" and res.get("validation") else "GA"
+        what = what.replace("each seed's best", "each seed's validated best") if kind != "GA" else what
+        lines += [f"Second look at the {what}; {kind} fitness {gt.mean():.3f} against {gs.mean():.3f}, difference "
                   f"{(gt - gs).mean():+.3f}; re-simulated:", "",
                   "| re-simulated with | transfer | scratch | difference [95% CI], r, p (floor) |",
                   "|---|---:|---:|---|"]
@@ -343,8 +364,8 @@ def results_markdown(results: dict, figures_dir: Path | None = None, title: str 
         lines += [f"## Ablations ({folder})" if len(studies) > 1 else "## Ablations", "",
                   "| condition | 3-posture share (Fig. 11) | jumpstart | time to threshold | asymptotic | area ratio "
                   "| final best re-simulated: new starts / other backend / converged "
-                  "| initial best re-simulated: new starts / other backend / converged |",
-                  "|---|---:|---|---|---|---|---|---|"]
+                  "| initial best re-simulated: new starts / other backend / converged | final best validated |",
+                  "|---|---:|---|---|---|---|---|---|---|"]
         for name, label in conds.items():
             res = results[label]
             m = res["metrics"]
@@ -353,8 +374,10 @@ def results_markdown(results: dict, figures_dir: Path | None = None, title: str 
                 f" (p {m[k]['p_holm']:.2g})"
             looks = []
             posthoc = res.get("_posthoc_looks", {})
-            best_look = {w: second_look_rows(posthoc[max(posthoc)], w) for w in ("final", "initial")} \
-                if posthoc else second_looks[label]  # a post-hoc look (shared starts) where there is one
+            # a post-hoc look (shared starts) where there is one; one of validated gaits only where no other is
+            plain = sorted(n for n in posthoc if not posthoc[n].get("validation")) or sorted(posthoc)
+            best_look = {w: second_look_rows(posthoc[plain[-1]], w) for w in ("final", "initial")} \
+                if posthoc else second_looks[label]
             mark = " *" if res.get("fidelity") and not posthoc and "initial_check" not in res else ""
             for which in ("final", "initial"):
                 again = {check: d for check, _, _, d in best_look[which]}
@@ -363,17 +386,27 @@ def results_markdown(results: dict, figures_dir: Path | None = None, title: str 
                                         for c in ("same_starts", "other_backend", "converged")))
             lines.append(f"| {name}{mark} | {100 * three_posture_share(res):.0f}% | {cell('jumpstart')} | "
                          f"{cell('time_to_threshold')} | {cell('asymptotic')} | {cell('area_ratio')} | "
-                         f"{looks[0]} | {looks[1]} |")
+                         f"{looks[0]} | {looks[1]} | {validated_cell(res)} |")
         lines += ["", "Holm-corrected p in the transfer measures' columns; the next-to-last column is the asymptotic "
                   "comparison again on the final best gaits simulated anew, the last the jumpstart again on the "
                   "initial populations' best gaits (transfer - scratch, uncorrected p), as in each condition's "
                   "second-look tables; - where the run predates the initial-best look. Where a condition has a post-hoc "
                   "look (`second_look*.json`, shared starts) the columns show it; * marks a condition whose only "
                   "look is the run's own from before 2026-12-15, when the transfer and scratch gaits were "
-                  "re-simulated from different starts (start noise in the difference: see `share0`).", ""]
+                  "re-simulated from different starts (start noise in the difference: see `share0`). The last "
+                  "column: each seed's best final gait with transfer against without, chosen and scored on fresh "
+                  "starts (the validation; uncorrected p), - where it was not made.", ""]
     if figures_dir is not None:
         lines += figures(results, Path(figures_dir))
     return "\n".join(lines) + "\n"
+
+
+def validated_cell(res: dict) -> str:
+    val = validation_of(res)
+    if not val:
+        return "-"
+    d = val["difference"]
+    return f"{d['mean']:+.2f} (p {d['p_value']:.2g})"
 
 
 def _figure_label(line: str, labels) -> str | None:

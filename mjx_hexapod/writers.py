@@ -59,12 +59,12 @@ def write_videos(experiment, evals: dict) -> dict:
     cfg, out = experiment.config, experiment.out
     written = {}
     fps = 1.0 / (cfg.control.record_every * cfg.control.timestep)
-    for name, (index, ga, roll) in evals.get("videos", {}).items():
+    for name, (index, fit, roll) in evals.get("videos", {}).items():  # fit: the fitness reported for the gait
         task = roll.task
         fname = f"best_{name}_{task.terrain}.mp4"
         xml = robot.mjcf(task.terrain, task.seed, task.config)
         r = render_video(xml, roll.qpos, out / fname, fps)
-        entry = {"seed": int(index), "ga_fitness": float(ga), "video_fitness": roll.fitness, "failed": roll.failed,
+        entry = {"seed": int(index), "fitness": float(fit), "video_fitness": roll.fitness, "failed": roll.failed,
                  "causes": roll.causes, "path": r["path"], "gl": r["gl"]}
         if r["path"] is None:
             entry["reason"] = r["reason"]

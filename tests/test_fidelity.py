@@ -149,3 +149,46 @@ def test_start_luck_spreads_are_the_per_start_records_of_the_robust_fitness(shor
     assert s["sd1"][0] == sd1 and s["sdE"][0] == sd1 / 2 and s["z"][0] == 0.0
     assert s["z"][1] == (2.0 - 1.0) / (np.std([-2.0, 2, 2, 2], ddof=1) / 2)
     assert np.isclose(s["samples_for_5pct"][0], (sd1 / 0.15) ** 2)
+
+
+def test_validation_chooses_on_one_set_of_starts_and_scores_on_another(smoke_run):
+    """Each target run's reported best gait: the candidate (among the GA's best) that does best on the
+    selection starts, its fitness the mean over other starts. The run's results.json carries exactly what
+    ``validate`` gives again from the run's last checkpoint (native: bit for bit), and the score is the
+    chosen gait re-evaluated from the scoring starts."""
+    out = smoke_run[0]
+    res = json.loads((out / "results.json").read_text())
+    store = RunStore.open(out)
+    exp = pipeline.Experiment(store, "native", progress=False)
+    exp.load_final()
+    e = exp.config.experiment
+    key = jax.random.fold_in(evaluation.report_key(exp.config), 3)
+    groups, rec = evaluation.validate(exp, key)
+    assert rec["candidates"] == e.validation_candidates == 2 and rec["starts"] == e.validation_starts
+    s = e.seeds
+    fit = np.asarray(exp.states["target"].fitness)
+    pop = exp.states["target"].population
+    for name, sl in (("target_transfer", slice(0, s)), ("target_scratch", slice(s, 2 * s))):
+        r = rec[name]
+        assert r == {k: v for k, v in res["validation"][name].items()}  # the run's own validation, again
+        assert res["best_gaits"][name]["fitness"] == r["fitness"] and res["best_gaits"][name]["ga_fitness"] == r["ga"]
+        sel = np.asarray(r["selection"])
+        np.testing.assert_array_equal(np.asarray(r["rank"]), sel.argmax(1))
+        order = np.argsort(-fit[sl], axis=1, kind="stable")
+        np.testing.assert_allclose(r["ga_best"], fit[sl].max(1))
+        np.testing.assert_allclose(r["ga"], fit[sl][np.arange(s), order[np.arange(s), r["rank"]]])
+        # the chosen gaits are the population's individuals of that rank
+        idx = order[np.arange(s), r["rank"]]
+        want = jax.tree.map(lambda x: np.asarray(x)[sl][np.arange(s), idx], pop)
+        np.testing.assert_array_equal(np.asarray(groups[name][1].postures), want.postures)
+        # the score: the chosen gaits from the scoring starts; the selection set saw other starts
+        again = exp.packed("target")(exp.task("target"), groups[name][1], e.validation_starts, jax.random.fold_in(key, 1))
+        np.testing.assert_array_equal(again.total.mean(1), np.asarray(r["fitness"], np.float32))
+        first = exp.packed("target")(exp.task("target"), groups[name][1], e.validation_starts, jax.random.fold_in(key, 0))
+        np.testing.assert_array_equal(first.total.mean(1), sel[np.arange(s), r["rank"]].astype(np.float32))
+        assert not np.array_equal(first.total, again.total)
+    d = res["validation"]["difference"]
+    np.testing.assert_allclose(d["per_seed"], np.subtract(rec["target_transfer"]["fitness"],
+                                                          rec["target_scratch"]["fitness"]), rtol=1e-6)
+    text = analysis.summary_table(res)
+    assert "validation: each target run's best gait chosen among its 2 best" in text

@@ -23,6 +23,9 @@ def test_study_continues_runs_one_condition_and_reports(smoke_run, tmp_path):
     assert share0["config"]["transfer"]["n_transfer"] == 0
     # with nothing transferred the two conditions of a seed start from the same population: no jumpstart
     assert share0["metrics"]["jumpstart"]["per_seed"] == [0.0, 0.0]
+    # nor at the end: the transfer runs are the scratch runs, so their validated best gaits and scores agree
+    assert share0["validation"]["target_transfer"] == share0["validation"]["target_scratch"]
+    assert share0["validation"]["difference"]["per_seed"] == [0.0, 0.0]
     text = study.results_markdown(study.load_results([out]), tmp_path / "img")
     assert "| the paper says | we measure | holds here? |" in text and "## Ablations" in text
     assert "study/share0" in text and "Fig. 11: 3-posture individuals" in text
@@ -38,7 +41,7 @@ def test_study_continues_runs_one_condition_and_reports(smoke_run, tmp_path):
     text = study.results_markdown(study.load_results([out]))
     assert "Post-hoc second look `second_look_hand.json` (`python benchmarks/fidelity.py hand-made`" in text
     row = next(line for line in text.splitlines() if line.startswith("| share0 |"))
-    assert row.endswith("| +0.50 (p 0.5) / - / - | +1.00 (p 0.5) / - / - |"), row
+    assert row.endswith("| +0.50 (p 0.5) / - / - | +1.00 (p 0.5) / - / - | +0.00 (p 1) |"), row
     # the report's data kept apart (docs/data/) makes the same report without the run folders
     kept = study.keep_report_data([out], tmp_path / "kept")
     assert kept == [tmp_path / "kept" / "study"]
@@ -80,6 +83,9 @@ def test_study_runs_conditions_resumes_and_reports(tmp_path):
     assert share0["config"]["transfer"]["n_transfer"] == 0
     # with nothing transferred the two conditions of a seed start from the same population: no jumpstart
     assert share0["metrics"]["jumpstart"]["per_seed"] == [0.0, 0.0]
+    # nor at the end: the transfer runs are the scratch runs, so their validated best gaits and scores agree
+    assert share0["validation"]["target_transfer"] == share0["validation"]["target_scratch"]
+    assert share0["validation"]["difference"]["per_seed"] == [0.0, 0.0]
     assert index["conditions"]["share0"]["source_from"] == index["conditions"]["share0"]["scratch_from"] == "default"
     assert any(line.startswith("share0: ") and "the source task and the scratch runs of default" in line
                for line in logs)
