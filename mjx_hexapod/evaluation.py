@@ -92,16 +92,26 @@ class PackedEvaluator:
         self.evaluate_runs = jax.jit(lambda task, pop, keys, perturb: jax.vmap(
             lambda x, k: task.evaluate(x, k, perturb=perturb))(pop, keys))
 
-    def __call__(self, task: HexapodTask, gaits: Chromosome, copies: int, key, perturb: bool = True) -> Fitness:
+    def __call__(self, task: HexapodTask, gaits: Chromosome, copies: int, key, perturb: bool = True,
+                 exact: bool | None = None) -> Fitness:
         """Fitness ``[G, copies]`` of every gait from ``copies`` starts (each of ``fitness.samples`` rollouts).
 
         Each program row holds one copy ``c`` of a block of up to ``population`` gaits, with key
         ``fold_in(key, c)``: one call's chromosomes share their starts (common random numbers), so copies
         must sit in different rows to see different starts, and gaits compared copy by copy see the same
         ones. Rows are filled with (copy, block) jobs, so no row simulates a copy twice.
+
+        ``exact`` (default: on the native backend) simulates every (copy, gait) once in one call of shape
+        ``[copies, G]`` instead: the same numbers (a gait's starts depend on the key only, not on its place
+        or the batch's size), without the padding of the fixed shape, which only saves MJX a compilation.
         """
         g = gaits.length.shape[0]
         host = jax.tree.map(np.asarray, gaits)
+        if task.backend == "native" if exact is None else exact:
+            pop = jax.tree.map(lambda x: jnp.asarray(np.broadcast_to(x, (copies,) + x.shape)), host)
+            keys = jax.vmap(lambda c: jax.random.fold_in(key, c))(jnp.arange(copies))
+            fit = self.evaluate_runs(task, pop, keys, jnp.float32(perturb))
+            return jax.tree.map(lambda x: np.ascontiguousarray(np.swapaxes(np.asarray(x), 0, 1)), fit)
         blocks = [np.arange(g0, min(g0 + self.population, g)) for g0 in range(0, g, self.population)]
         jobs = [(c, b) for c in range(copies) for b in range(len(blocks))]  # one program row each
         parts = []

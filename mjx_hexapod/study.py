@@ -387,14 +387,15 @@ def results_markdown(results: dict, figures_dir: Path | None = None, title: str 
             lines.append(f"| {name}{mark} | {100 * three_posture_share(res):.0f}% | {cell('jumpstart')} | "
                          f"{cell('time_to_threshold')} | {cell('asymptotic')} | {cell('area_ratio')} | "
                          f"{looks[0]} | {looks[1]} | {validated_cell(res)} |")
-        lines += ["", "Holm-corrected p in the transfer measures' columns; the next-to-last column is the asymptotic "
-                  "comparison again on the final best gaits simulated anew, the last the jumpstart again on the "
-                  "initial populations' best gaits (transfer - scratch, uncorrected p), as in each condition's "
+        lines += ["", "Holm-corrected p in the transfer measures' columns; \"final best re-simulated\" is the asymptotic "
+                  "comparison again on the final best gaits simulated anew, \"initial best re-simulated\" the "
+                  "jumpstart again on the initial populations' best gaits (transfer - scratch, uncorrected p), as "
+                  "in each condition's "
                   "second-look tables; - where the run predates the initial-best look. Where a condition has a post-hoc "
                   "look (`second_look*.json`, shared starts) the columns show it; * marks a condition whose only "
                   "look is the run's own from before 2026-12-15, when the transfer and scratch gaits were "
-                  "re-simulated from different starts (start noise in the difference: see `share0`). The last "
-                  "column: each seed's best final gait with transfer against without, chosen and scored on fresh "
+                  "re-simulated from different starts (start noise in the difference: see `share0`). \"Final best "
+                  "validated\": each seed's best final gait with transfer against without, chosen and scored on fresh "
                   "starts (the validation; uncorrected p), - where it was not made.", ""]
     if figures_dir is not None:
         lines += figures(results, Path(figures_dir))

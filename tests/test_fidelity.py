@@ -192,3 +192,22 @@ def test_validation_chooses_on_one_set_of_starts_and_scores_on_another(smoke_run
                                                           rec["target_scratch"]["fitness"]), rtol=1e-6)
     text = analysis.summary_table(res)
     assert "validation: each target run's best gait chosen among its 2 best" in text
+
+
+def test_packed_evaluation_without_padding_gives_the_same_numbers(smoke_run):
+    """On the native backend the packed evaluator simulates each (copy, gait) once instead of filling the
+    fixed ``[runs, population]`` shape: every field equals the padded program's, bit for bit, for any
+    number of gaits, because a gait's starts depend on the key only."""
+    out = smoke_run[0]
+    exp = pipeline.Experiment(RunStore.open(out), "native", progress=False)
+    exp.load_final()
+    pop = exp.states["target"].population
+    gaits = jax.tree.map(lambda x: np.asarray(x).reshape((-1,) + x.shape[2:])[:7], pop)  # 7: no whole block
+    packed, task = exp.packed("target"), exp.task("target")
+    key = jax.random.key(11)
+    exact = packed(task, gaits, 3, key)
+    padded = packed(task, gaits, 3, key, exact=False)
+    assert exact.total.shape == (7, 3)
+    for a, b in zip(jax.tree.leaves(exact), jax.tree.leaves(padded)):
+        np.testing.assert_array_equal(a, b)
+    assert len(set(np.round(exact.total[0], 6))) > 1  # the copies saw different starts
