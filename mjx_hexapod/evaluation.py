@@ -286,8 +286,7 @@ def validate(experiment, key) -> tuple[dict, dict]:
     e = cfg.experiment
     state = experiment.states["target"]
     fit = np.asarray(state.fitness)  # [R, P]: the GA's estimates of the final populations
-    r, p = fit.shape
-    k = min(e.validation_candidates, p)
+    r, k = fit.shape[0], e.validation_candidates  # config.validate: k <= population
     order = np.argsort(-fit, axis=1, kind="stable")[:, :k]  # [R, k], GA rank order
     pop = jax.tree.map(np.asarray, state.population)
     rows = np.repeat(np.arange(r), k)
@@ -306,11 +305,11 @@ def validate(experiment, key) -> tuple[dict, dict]:
     for name, sl in (("target_transfer", slice(0, s)), ("target_scratch", slice(s, 2 * s))):
         groups[name] = ("target", jax.tree.map(lambda x: x[sl], chosen), score[sl])
         ga_best, ga_best_sel = fit[sl].max(1), sel[sl, 0]  # candidate 0 is the GA's best
+        drop = relative_drop(ga_best, ga_best_sel)
         record[name] = {"ga": fit[np.arange(r), idx][sl].tolist(), "fitness": score[sl].tolist(),
                         "selection": sel[sl, :].tolist(), "rank": rank[sl].tolist(),
                         "ga_best": ga_best.tolist(), "ga_best_selection": ga_best_sel.tolist(),
-                        "ga_best_drop": relative_drop(ga_best, ga_best_sel).tolist(),
-                        "median_ga_best_drop": float(np.median(relative_drop(ga_best, ga_best_sel))),
+                        "ga_best_drop": drop.tolist(), "median_ga_best_drop": float(np.median(drop)),
                         "failed_rollouts": np.asarray(scoring.failures)[sl].sum(1).astype(int).tolist(),
                         "causes": _causes(jax.tree.map(lambda x: x[sl], scoring))}
     return groups, record
@@ -356,16 +355,15 @@ def evaluate_run(experiment) -> dict:
     e = cfg.experiment
     key = report_key(cfg)
     groups = best_gaits(experiment)
+    record = None
     if "target" in experiment.tasks and experiment.states.get("target") is not None and e.validation_starts > 0:
         t0 = time.time()
-        validated, out_validation = validate(experiment, jax.random.fold_in(key, 3))
+        validated, record = validate(experiment, jax.random.fold_in(key, 3))
         experiment.timings["validation_s"] = round(time.time() - t0, 3)
         groups.update(validated)
-    else:
-        out_validation = None
     out = {"best": {n: (t, jax.tree.map(np.asarray, g), np.asarray(f)) for n, (t, g, f) in groups.items()}}
-    if out_validation is not None:
-        out["validation"] = out_validation
+    if record is not None:
+        out["validation"] = record
     if "target" in experiment.tasks and experiment.features is not None:
         out["features"] = np.asarray(experiment.features)
     if e.fidelity:

@@ -391,14 +391,24 @@ class Experiment:
         if done != self.generations["target"]:
             raise RunFolderError(f"{self.out}: no checkpoint holds the finished target task "
                                  f"({'none is readable' if found is None else f'generation {done}'})")
-        tree = found[1]
+        self._load(found[1])
+        self._join_scratch()
+
+    def _load(self, tree: dict) -> None:
+        """States, histories, features and a taken-over scratch half from a checkpoint tree."""
         for t in TASKS:
-            self.states[t] = jax.tree.map(jnp.asarray, tree[t]["state"])
-            self.history[t] = {k: np.array(v) for k, v in tree[t]["history"].items()}
-        self.features = np.asarray(tree["features"])
+            if t in tree:
+                self.states[t] = jax.tree.map(jnp.asarray, tree[t]["state"])
+                self.history[t] = {k: np.array(v) for k, v in tree[t]["history"].items()}
+        self.features = np.asarray(tree["features"]) if "features" in tree else None
         if "scratch" in tree:
-            self.states["target"] = _runs_concat(self.states["target"],
-                                                 jax.tree.map(jnp.asarray, tree["scratch"]["state"]))
+            self.scratch = {"state": jax.tree.map(jnp.asarray, tree["scratch"]["state"]),
+                            "history": {k: np.array(v) for k, v in tree["scratch"]["history"].items()}}
+
+    def _join_scratch(self) -> None:
+        """All target runs again for the analysis where the scratch half was taken over: transfer, then scratch."""
+        if self.shared_scratch:
+            self.states["target"] = _runs_concat(self.states["target"], self.scratch["state"])
 
     def restore(self) -> None:
         """Load the newest complete checkpoint; fall back to older ones if it is unreadable."""
@@ -408,14 +418,7 @@ class Experiment:
             self.store.drop_metrics()
             return
         step, tree = found
-        for t in TASKS:
-            if t in tree:
-                self.states[t] = jax.tree.map(jnp.asarray, tree[t]["state"])
-                self.history[t] = {k: np.array(v) for k, v in tree[t]["history"].items()}
-        self.features = np.asarray(tree["features"]) if "features" in tree else None
-        if "scratch" in tree:
-            self.scratch = {"state": jax.tree.map(jnp.asarray, tree["scratch"]["state"]),
-                            "history": {k: np.array(v) for k, v in tree["scratch"]["history"].items()}}
+        self._load(tree)
 
         def keep(row):
             st = self.states.get(row.get("task"))
@@ -560,8 +563,7 @@ class Experiment:
                     self.features = np.asarray(knowledge_features(self.best_of("source"), self.config))
                     self.timings["transfer_s"] = round(time.time() - t0, 3)
                 self._run_task("target", bar, self.generations["source"])
-                if self.shared_scratch:  # all runs again for the analysis: transfer runs, then scratch
-                    self.states["target"] = _runs_concat(self.states["target"], self.scratch["state"])
+                self._join_scratch()
         finally:
             bar.close()
             if old is not None:
