@@ -374,10 +374,7 @@ def results_markdown(results: dict, figures_dir: Path | None = None, title: str 
                 f" (p {m[k]['p_holm']:.2g})"
             looks = []
             posthoc = res.get("_posthoc_looks", {})
-            # a post-hoc look (shared starts) where there is one; one of validated gaits only where no other is
-            plain = sorted(n for n in posthoc if not posthoc[n].get("validation")) or sorted(posthoc)
-            best_look = {w: second_look_rows(posthoc[plain[-1]], w) for w in ("final", "initial")} \
-                if posthoc else second_looks[label]
+            best_look, validated = table_looks(res, second_looks[label])
             mark = " *" if res.get("fidelity") and not posthoc and "initial_check" not in res else ""
             for which in ("final", "initial"):
                 again = {check: d for check, _, _, d in best_look[which]}
@@ -386,13 +383,16 @@ def results_markdown(results: dict, figures_dir: Path | None = None, title: str 
                                         for c in ("same_starts", "other_backend", "converged")))
             lines.append(f"| {name}{mark} | {100 * three_posture_share(res):.0f}% | {cell('jumpstart')} | "
                          f"{cell('time_to_threshold')} | {cell('asymptotic')} | {cell('area_ratio')} | "
-                         f"{looks[0]} | {looks[1]} | {validated_cell(res)} |")
+                         f"{looks[0]} | {looks[1]} | {validated_cell(validated)} |")
         lines += ["", "Holm-corrected p in the transfer measures' columns; \"final best re-simulated\" is the asymptotic "
                   "comparison again on the final best gaits simulated anew, \"initial best re-simulated\" the "
                   "jumpstart again on the initial populations' best gaits (transfer - scratch, uncorrected p), as "
                   "in each condition's "
-                  "second-look tables; - where the run predates the initial-best look. Where a condition has a post-hoc "
-                  "look (`second_look*.json`, shared starts) the columns show it; * marks a condition whose only "
+                  "second-look tables; - where the run predates the initial-best look. Which look fills a column: "
+                  "for the final gaits and their validation, a post-hoc look at validated gaits "
+                  "(`second_look*.json` with a `validation`) where there is one, else another post-hoc look and the "
+                  "run's own validation, else the run's own look and validation; for the initial gaits, a "
+                  "post-hoc look of them, else the run's own; * marks a condition whose only "
                   "look is the run's own from before 2026-12-15, when the transfer and scratch gaits were "
                   "re-simulated from different starts (start noise in the difference: see `share0`). \"Final best "
                   "validated\": each seed's best final gait with transfer against without, chosen and scored on fresh "
@@ -402,8 +402,30 @@ def results_markdown(results: dict, figures_dir: Path | None = None, title: str 
     return "\n".join(lines) + "\n"
 
 
-def validated_cell(res: dict) -> str:
-    val = validation_of(res)
+def table_looks(res: dict, own: dict) -> tuple[dict, dict | None]:
+    """The second looks one row of the ablation table shows, ``({"final" | "initial": rows}, validation)``.
+
+    Final gaits: the newest post-hoc look that validated (``fidelity.py --validate``) with its validation, else
+    the newest other post-hoc look, else the run's own (``own``), both with the run's own validation if any
+    (a run that validated reports its validated gaits, and a look at its best gaits looks at those). Initial
+    gaits: a post-hoc look with them, else the run's own. A post-hoc native look re-validates
+    deterministically: its scratch gaits get the same numbers in every condition that took over the same
+    scratch runs, where MJX on a GPU need not."""
+    posthoc = res.get("_posthoc_looks", {})
+    checked = [n for n in sorted(posthoc) if posthoc[n].get("validation")]
+    plain = [n for n in sorted(posthoc) if not posthoc[n].get("validation")]
+    if checked:
+        final, validation = second_look_rows(posthoc[checked[-1]], "final"), posthoc[checked[-1]]["validation"]
+    else:
+        final = second_look_rows(posthoc[plain[-1]], "final") if plain else own["final"]
+        validation = res.get("validation")
+    with_initial = [n for n in plain if second_look_rows(posthoc[n], "initial")]
+    initial = second_look_rows(posthoc[with_initial[-1]], "initial") if with_initial else own["initial"]
+    return {"final": final, "initial": initial}, validation
+
+
+def validated_cell(val: dict | None) -> str:
+    """An ablation table's cell of a validation record (:func:`table_looks`)."""
     if not val:
         return "-"
     d = val["difference"]

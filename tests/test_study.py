@@ -42,6 +42,18 @@ def test_study_continues_runs_one_condition_and_reports(smoke_run, tmp_path):
     assert "Post-hoc second look `second_look_hand.json` (`python benchmarks/fidelity.py hand-made`" in text
     row = next(line for line in text.splitlines() if line.startswith("| share0 |"))
     assert row.endswith("| +0.50 (p 0.5) / - / - | +1.00 (p 0.5) / - / - | +0.00 (p 1) |"), row
+    # a post-hoc look at validated gaits (fidelity.py --validate) fills the final gaits' and the validation's
+    # columns; the initial gaits' column stays with the look that has them
+    checked = {"backend": "native", "command": "python benchmarks/fidelity.py hand-made --validate",
+               "fidelity": {"target_transfer": {"same_starts": rec([2.9, 3.1])},
+                            "target_scratch": {"same_starts": rec([2.0, 2.0])}},
+               "validation": dict(share0["validation"], difference=dict(share0["validation"]["difference"],
+                                                                         mean=0.25, p_value=0.5))}
+    (out / "share0" / "second_look_validated.json").write_text(json.dumps(checked))
+    row = next(line for line in study.results_markdown(study.load_results([out])).splitlines()
+               if line.startswith("| share0 |"))
+    assert row.endswith("| +1.00 (p 0.5) / - / - | +1.00 (p 0.5) / - / - | +0.25 (p 0.5) |"), row
+    (out / "share0" / "second_look_validated.json").unlink()
     # the report's data kept apart (docs/data/) makes the same report without the run folders
     kept = study.keep_report_data([out], tmp_path / "kept")
     assert kept == [tmp_path / "kept" / "study"]
