@@ -295,8 +295,12 @@ LOOK_TEXT = {"final": "final best target gaits (each seed's best with transfer a
                         "evaluated again as at generation 0"}
 
 
-def second_look_tables(res: dict, rows: dict) -> list:
-    """Markdown tables of :func:`second_look_rows` (``rows = {"final" | "initial": rows}``) of ``res``."""
+def second_look_tables(res: dict, rows: dict, validated: bool | None = None) -> list:
+    """Markdown tables of :func:`second_look_rows` (``rows = {"final" | "initial": rows}``) of ``res``.
+
+    ``validated``: whether the final gaits looked at are validated ones (default: ``res`` has a validation);
+    a post-hoc look without ``--validate`` at a run that validated looks at the run's validated gaits."""
+    validated = bool(res.get("validation")) if validated is None else validated
     lines = []
     for which, what in LOOK_TEXT.items():
         second = rows.get(which)
@@ -305,7 +309,7 @@ def second_look_tables(res: dict, rows: dict) -> list:
         # every check of a group records the same reported fitness: the GA's, or the validation score of
         # validated final gaits
         gt, gs = (np.asarray(next(iter(res["fidelity"][g].values()))["ga"], float) for g in SECOND_LOOK_GROUPS[which])
-        kind = "validated (scored)" if which == "final" and res.get("validation") else "GA"
+        kind = "validated (scored)" if which == "final" and validated else "GA"
         what = what.replace("each seed's best", "each seed's validated best") if kind != "GA" else what
         lines += [f"Second look at the {what}; {kind} fitness {gt.mean():.3f} against {gs.mean():.3f}, difference "
                   f"{(gt - gs).mean():+.3f}; re-simulated:", "",
@@ -352,7 +356,8 @@ def results_markdown(results: dict, figures_dir: Path | None = None, title: str 
                       + (f"; the initial populations rebuilt there give bests within "
                          f"{ic['max_abs_difference']:.2g} of the recorded generation 0" if "max_abs_difference" in ic
                          else "") + "):", ""]
-            lines += second_look_tables(look, {w: second_look_rows(look, w) for w in ("final", "initial")})
+            lines += second_look_tables(look, {w: second_look_rows(look, w) for w in ("final", "initial")},
+                                        validated=bool(look.get("validation") or res.get("validation")))
     studies: dict = {}  # {study folder: {condition: label}}, one ablation table each
     for k in results:
         if "/" in k:
