@@ -173,7 +173,7 @@ def summary_table(res: dict) -> str:
         d = val["difference"]
         lines.append(f"validation: each target run's best gait chosen among its {val['candidates']} best by GA "
                      f"fitness on {val['rollouts_per_gait']} fresh rollouts and scored on {val['rollouts_per_gait']} "
-                     f"others; the GA's best lost {val['target_transfer']['median_ga_best_drop']:+.1%} (transfer) "
+                     f"others{' (' + val['backend'] + ')' if 'backend' in val else ''}; the GA's best lost {val['target_transfer']['median_ga_best_drop']:+.1%} (transfer) "
                      f"and {val['target_scratch']['median_ga_best_drop']:+.1%} (scratch) of its GA fitness "
                      f"there (median); another candidate chosen in {moved} of {n} runs; scored fitness, "
                      f"transfer - scratch: {d['mean']:+.3f} (p = {d['p_value']:.3g})")

@@ -174,6 +174,10 @@ class ExperimentConfig:
                                   "scored (the fitness reported for it); 0: the GA's best and its GA fitness")
     validation_candidates: int = F(5, "best individuals of each final target population (by GA fitness) compared "
                                       "in the validation")
+    validation_backend: str = F("native", "simulator of the validation: 'native' (the same numbers on any machine "
+                                          "and in any batch) or 'run' (the run's backend; MJX on a GPU gives the "
+                                          "same gait from the same start slightly different numbers in different "
+                                          "batches)")
     video: bool = F(True, "render MP4 videos of the best source and target gaits")
     native_threads: int = F(0, "threads of the native simulator (0: all cores)")
 
@@ -439,6 +443,8 @@ def validate(c: Config) -> Config:
     _check(0 < e.threshold_frac <= 1, "experiment.threshold_frac", e.threshold_frac, "(0, 1]")
     _check(1 <= e.fidelity_starts <= 256, "experiment.fidelity_starts", e.fidelity_starts, "1..256")
     _check(0 <= e.validation_starts <= 256, "experiment.validation_starts", e.validation_starts, "0..256")
+    _check(e.validation_backend in ("native", "run"), "experiment.validation_backend", e.validation_backend,
+           "'native' or 'run'")
     _check(1 <= e.validation_candidates <= g.population, "experiment.validation_candidates",
            e.validation_candidates, f"1..mgg.population ({g.population})")
     _check(e.native_threads >= 0, "experiment.native_threads", e.native_threads, ">= 0")

@@ -273,14 +273,16 @@ def validate(experiment, key) -> tuple[dict, dict]:
     fresh starts each (the selection set, common to all candidates); the best of them on that set is the
     run's best gait, and ``validation_starts`` other fresh starts score it (the scoring set). The score is
     the fitness reported for the gait: chosen on one set of starts and scored on another, it carries no
-    selection of its own. Runs on the run's backend with its packed program (no compilation).
+    selection of its own. Simulates on ``experiment.validation_backend`` ("native" by default: bit for bit
+    the same record on any machine, whatever else the batch holds; "run": the run's backend, with its
+    packed program).
 
     Returns ``(groups, record)``: ``groups`` = ``{"target_transfer" | "target_scratch": ("target",
     Chromosome[S], scored fitness[S])}``; ``record`` per group: the chosen gait's GA fitness (``ga``), its
     score (``fitness``), its GA rank among the candidates (``rank``, 0 = the GA's best), the GA's best's GA
     fitness and its mean on the selection set (``ga_best``, ``ga_best_selection``) and the relative drop
     between them (``ga_best_drop``: what the GA's best loses on fresh starts), the scoring set's failed
-    rollouts; ``candidates``, ``starts``.
+    rollouts; ``candidates``, ``starts``, ``backend``.
     """
     cfg = experiment.config
     e = cfg.experiment
@@ -291,7 +293,8 @@ def validate(experiment, key) -> tuple[dict, dict]:
     pop = jax.tree.map(np.asarray, state.population)
     rows = np.repeat(np.arange(r), k)
     candidates = jax.tree.map(lambda x: x[rows, order.reshape(-1)], pop)  # Chromosome[R k]
-    task, packed = experiment.task("target"), experiment.packed("target")
+    task = experiment.task("target", backend=None if e.validation_backend == "run" else e.validation_backend)
+    packed = experiment.packed("target")
     selection = packed(task, candidates, e.validation_starts, jax.random.fold_in(key, 0))
     sel = selection.total.mean(1).reshape(r, k)
     rank = sel.argmax(1)
@@ -301,7 +304,8 @@ def validate(experiment, key) -> tuple[dict, dict]:
     score = scoring.total.mean(1)
     s = e.seeds
     groups, record = {}, {"candidates": int(k), "starts": int(e.validation_starts),
-                          "rollouts_per_gait": int(e.validation_starts * cfg.fitness.samples)}
+                          "rollouts_per_gait": int(e.validation_starts * cfg.fitness.samples),
+                          "backend": task.backend}
     for name, sl in (("target_transfer", slice(0, s)), ("target_scratch", slice(s, 2 * s))):
         groups[name] = ("target", jax.tree.map(lambda x: x[sl], chosen), score[sl])
         ga_best, ga_best_sel = fit[sl].max(1), sel[sl, 0]  # candidate 0 is the GA's best

@@ -5,10 +5,11 @@ import json
 import jax
 import jax.numpy as jnp
 import numpy as np
+import pytest
 
-from mjx_hexapod import analysis, evaluation, pipeline
+from mjx_hexapod import analysis, cli, evaluation, pipeline
 from mjx_hexapod import features as feat
-from mjx_hexapod.config import override
+from mjx_hexapod.config import ConfigError, override
 from mjx_hexapod.genome import Chromosome
 from mjx_hexapod.store import RunStore
 
@@ -192,6 +193,13 @@ def test_validation_chooses_on_one_set_of_starts_and_scores_on_another(smoke_run
                                                           rec["target_scratch"]["fitness"]), rtol=1e-6)
     text = analysis.summary_table(res)
     assert "validation: each target run's best gait chosen among its 2 best" in text
+    assert rec["backend"] == "native" and "others (native);" in text
+    # the validation simulates natively whatever the run's backend (experiment.validation_backend): the same
+    # final populations read by an MJX experiment give the same record, bit for bit, without an MJX rollout
+    mjx_exp = pipeline.Experiment(RunStore.open(out), "mjx", progress=False)
+    mjx_exp.load_final()
+    assert mjx_exp.config.experiment.validation_backend == "native"
+    assert evaluation.validate(mjx_exp, key)[1] == rec
 
 
 def test_packed_evaluation_without_padding_gives_the_same_numbers(smoke_run):
@@ -211,3 +219,11 @@ def test_packed_evaluation_without_padding_gives_the_same_numbers(smoke_run):
     for a, b in zip(jax.tree.leaves(exact), jax.tree.leaves(padded)):
         np.testing.assert_array_equal(a, b)
     assert len(set(np.round(exact.total[0], 6))) > 1  # the copies saw different starts
+
+
+def test_validation_settings_are_range_checked():
+    base = cli.preset_config("smoke")
+    for field, bad, allowed in (("validation_backend", "gpu", "'native' or 'run'"),
+                                ("validation_starts", 300, "0..256"), ("validation_candidates", 0, "1..mgg.population")):
+        with pytest.raises(ConfigError, match=f"experiment.{field}.*{allowed}"):
+            override(base, {f"experiment.{field}": bad})
