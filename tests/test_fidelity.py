@@ -116,15 +116,18 @@ def test_the_features_kept_in_the_checkpoint_are_the_stored_ones(smoke_run, tmp_
     assert pipeline.Experiment(RunStore.open(bare), "native", progress=False).checkpointed_features() is None
 
 
-def _start_luck():
+def _benchmark(name: str = "start_luck"):
     import importlib.util
     from pathlib import Path
 
-    path = Path(__file__).resolve().parents[1] / "benchmarks" / "start_luck.py"
-    spec = importlib.util.spec_from_file_location("start_luck", path)
+    path = Path(__file__).resolve().parents[1] / "benchmarks" / f"{name}.py"
+    spec = importlib.util.spec_from_file_location(name, path)
     mod = importlib.util.module_from_spec(spec)
     spec.loader.exec_module(mod)
     return mod
+
+
+_start_luck = _benchmark
 
 
 def test_start_luck_spreads_are_the_per_start_records_of_the_robust_fitness(short_config):
@@ -200,6 +203,28 @@ def test_validation_chooses_on_one_set_of_starts_and_scores_on_another(smoke_run
     mjx_exp.load_final()
     assert mjx_exp.config.experiment.validation_backend == "native"
     assert evaluation.validate(mjx_exp, key)[1] == rec
+
+
+def test_validation_choice_benchmark_makes_the_validations_choice(smoke_run):
+    """``benchmarks/validation_choice.py``: its "validation_mean" choice is the run's validation (the same
+    ranks), its "ga_best" rank 0, and every choice is scored on the same independent starts."""
+    out = smoke_run[0]
+    res = json.loads((out / "results.json").read_text())
+    exp = pipeline.Experiment(RunStore.open(out), "native", progress=False)
+    exp.load_final()
+    cmp = _benchmark("validation_choice").compare(exp, 2)
+    ranks = res["validation"]["target_transfer"]["rank"] + res["validation"]["target_scratch"]["rank"]
+    assert cmp["choices"]["validation_mean"]["rank"] == ranks and cmp["choices"]["ga_best"]["rank"] == [0] * len(ranks)
+    assert cmp["choices"]["ga_best"]["differs_from_validation"] == sum(x > 0 for x in ranks)
+    assert all(c["rollouts"] == len(ranks) * 2 * exp.config.fitness.samples for c in cmp["choices"].values())
+    # the validation's gaits simulated from the test starts (fold 7 of the validation key), as the script does
+    key = jax.random.fold_in(evaluation.report_key(exp.config), 3)
+    groups, _ = evaluation.validate(exp, key)
+    chosen = jax.tree.map(lambda a, b: jnp.concatenate([a, b]), groups["target_transfer"][1],
+                          groups["target_scratch"][1])
+    test = exp.packed("target")(exp.task("target"), chosen, 2, jax.random.fold_in(key, 7))
+    np.testing.assert_array_equal(np.asarray(cmp["choices"]["validation_mean"]["fitness"], np.float32),
+                                  test.total.mean(1))
 
 
 def test_packed_evaluation_without_padding_gives_the_same_numbers(smoke_run):
