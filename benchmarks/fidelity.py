@@ -70,7 +70,7 @@ def main():
         if "target" not in res or store.config.experiment.validation_starts < 1:
             p.error("--validate: the run has no target task, or --validation-starts is 0")
         exp.load_final()
-        validated, validation = evaluation.validate(exp, jax.random.fold_in(evaluation.report_key(exp.config), 3))
+        validated, validation = evaluation.validate(exp, evaluation.validation_key(exp.config))
         if a.groups in ("final", "all"):
             groups.update(validated)
     initial_check = None

@@ -50,34 +50,24 @@ def compare(exp, test_starts: int, label: str = "run") -> dict:
     (loaded), each scored on ``test_starts`` independent starts; prints a line per choice."""
     cfg = exp.config
     e = cfg.experiment
-    key = jax.random.fold_in(evaluation.report_key(cfg), 3)  # the validation's key
-    state = exp.states["target"]
-    fit = np.asarray(state.fitness)
-    r, k = fit.shape[0], e.validation_candidates
-    order = np.argsort(-fit, axis=1, kind="stable")[:, :k]
-    pop = jax.tree.map(np.asarray, state.population)
-    rows = np.repeat(np.arange(r), k)
-    candidates = jax.tree.map(lambda x: x[rows, order.reshape(-1)], pop)
-    backend = None if e.validation_backend == "run" else e.validation_backend
-    task, packed = exp.task("target", backend=backend), exp.packed("target")
+    key = evaluation.validation_key(cfg)
     t0 = time.time()
-    sel = packed(task, candidates, e.validation_starts, jax.random.fold_in(key, 0))
-    mean = sel.total.mean(1).reshape(r, k)
-    fails = np.asarray(sel.failures).sum(1).reshape(r, k)
+    c = evaluation.selection_set(exp, key)  # exactly the validation's first half
+    r, k = c.order.shape
+    task = c.task
+    mean = c.fitness.total.mean(1).reshape(r, k)
+    fails = np.asarray(c.fitness.failures).sum(1).reshape(r, k)
     print(f"{label}: {r} target runs x {k} candidates on {e.validation_starts} x {cfg.fitness.samples} "
           f"selection rollouts ({task.backend}, {time.time() - t0:.0f} s); candidates with a failed rollout "
           f"there: {(fails > 0).mean():.0%}", flush=True)
     choices = {"ga_best": np.zeros(r, int), "validation_mean": mean.argmax(1),
-               "fewest_failures": np.array([min(range(k), key=lambda j: (fails[i, j], -mean[i, j]))
-                                            for i in range(r)])}
+               "fewest_failures": np.lexsort((-mean, fails), axis=-1)[:, 0]}  # ties: the better mean, then rank
     s = e.seeds
     rollouts = test_starts * cfg.fitness.samples
     out = {"run": label, "backend": task.backend, "candidates": k, "selection_starts": e.validation_starts,
            "test_starts": test_starts, "rollouts_per_gait": rollouts, "choices": {}}
     for name, rank in choices.items():
-        idx = order[np.arange(r), rank]
-        chosen = jax.tree.map(lambda x: x[np.arange(r), idx], pop)
-        test = packed(task, chosen, test_starts, jax.random.fold_in(key, 7))
+        test = c.packed(task, c.pick(rank), test_starts, jax.random.fold_in(key, 7))
         score = test.total.mean(1)
         f = np.asarray(test.failures).sum(1).astype(int)
         rec = {"rank": rank.tolist(), "fitness": score.tolist(), "mean": float(score.mean()),

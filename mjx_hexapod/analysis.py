@@ -171,9 +171,10 @@ def summary_table(res: dict) -> str:
         n = len(val["target_transfer"]["rank"]) + len(val["target_scratch"]["rank"])
         moved = sum(int(x > 0) for g in ("target_transfer", "target_scratch") for x in val[g]["rank"])
         d = val["difference"]
+        on = f" ({val['backend']})" if "backend" in val else ""  # records before validation_backend name none
         lines.append(f"validation: each target run's best gait chosen among its {val['candidates']} best by GA "
                      f"fitness on {val['rollouts_per_gait']} fresh rollouts and scored on {val['rollouts_per_gait']} "
-                     f"others{' (' + val['backend'] + ')' if 'backend' in val else ''}; the GA's best lost {val['target_transfer']['median_ga_best_drop']:+.1%} (transfer) "
+                     f"others{on}; the GA's best lost {val['target_transfer']['median_ga_best_drop']:+.1%} (transfer) "
                      f"and {val['target_scratch']['median_ga_best_drop']:+.1%} (scratch) of its GA fitness "
                      f"there (median); another candidate chosen in {moved} of {n} runs; scored fitness, "
                      f"transfer - scratch: {d['mean']:+.3f} (p = {d['p_value']:.3g})")

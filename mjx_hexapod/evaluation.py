@@ -35,6 +35,7 @@ from __future__ import annotations
 
 import dataclasses
 import time
+from typing import NamedTuple
 
 import jax
 import jax.numpy as jnp
@@ -263,6 +264,46 @@ def best_gaits(experiment) -> dict:
     return out
 
 
+class SelectionSet(NamedTuple):
+    """The validation's candidates simulated on its selection starts (:func:`selection_set`)."""
+
+    ga_fitness: np.ndarray  # [R, P]: the GA's estimates of the final target populations
+    order: np.ndarray  # [R, k]: each run's candidates, population indices in GA rank order
+    population: Chromosome  # the final populations [R, P] (host arrays)
+    task: HexapodTask  # the simulator of the validation (experiment.validation_backend)
+    packed: PackedEvaluator
+    fitness: Fitness  # [R k, validation_starts]: the candidates (run-major, GA rank order) on the selection starts
+
+    def pick(self, rank) -> Chromosome:
+        """Each run's candidate of GA rank ``rank[R]`` (0 = the GA's best), ``Chromosome[R]``."""
+        r = self.order.shape[0]
+        idx = self.order[np.arange(r), np.asarray(rank)]
+        return jax.tree.map(lambda x: x[np.arange(r), idx], self.population)
+
+
+def validation_key(config: Config):
+    """The validation's key: ``fold_in(report_key, 3)``; its selection starts fold 0, its scoring starts 1."""
+    return jax.random.fold_in(report_key(config), 3)
+
+
+def selection_set(experiment, key) -> SelectionSet:
+    """The ``experiment.validation_candidates`` best individuals of each final target population (by GA
+    fitness) simulated from ``experiment.validation_starts`` fresh starts (key ``fold_in(key, 0)``, common to
+    all candidates), on ``experiment.validation_backend``: the first half of :func:`validate`."""
+    e = experiment.config.experiment
+    state = experiment.states["target"]
+    fit = np.asarray(state.fitness)
+    r, k = fit.shape[0], e.validation_candidates  # config.validate: k <= population
+    order = np.argsort(-fit, axis=1, kind="stable")[:, :k]
+    pop = jax.tree.map(np.asarray, state.population)
+    rows = np.repeat(np.arange(r), k)
+    candidates = jax.tree.map(lambda x: x[rows, order.reshape(-1)], pop)  # Chromosome[R k]
+    task = experiment.task("target", backend=None if e.validation_backend == "run" else e.validation_backend)
+    packed = experiment.packed("target")
+    selection = packed(task, candidates, e.validation_starts, jax.random.fold_in(key, 0))
+    return SelectionSet(fit, order, pop, task, packed, selection)
+
+
 def validate(experiment, key) -> tuple[dict, dict]:
     """Each target run's best gait chosen, and scored, on fresh starts instead of by its GA fitness.
 
@@ -286,26 +327,19 @@ def validate(experiment, key) -> tuple[dict, dict]:
     """
     cfg = experiment.config
     e = cfg.experiment
-    state = experiment.states["target"]
-    fit = np.asarray(state.fitness)  # [R, P]: the GA's estimates of the final populations
-    r, k = fit.shape[0], e.validation_candidates  # config.validate: k <= population
-    order = np.argsort(-fit, axis=1, kind="stable")[:, :k]  # [R, k], GA rank order
-    pop = jax.tree.map(np.asarray, state.population)
-    rows = np.repeat(np.arange(r), k)
-    candidates = jax.tree.map(lambda x: x[rows, order.reshape(-1)], pop)  # Chromosome[R k]
-    task = experiment.task("target", backend=None if e.validation_backend == "run" else e.validation_backend)
-    packed = experiment.packed("target")
-    selection = packed(task, candidates, e.validation_starts, jax.random.fold_in(key, 0))
-    sel = selection.total.mean(1).reshape(r, k)
+    c = selection_set(experiment, key)
+    fit, order = c.ga_fitness, c.order
+    r, k = order.shape
+    sel = c.fitness.total.mean(1).reshape(r, k)
     rank = sel.argmax(1)
     idx = order[np.arange(r), rank]
-    chosen = jax.tree.map(lambda x: x[np.arange(r), idx], pop)
-    scoring = packed(task, chosen, e.validation_starts, jax.random.fold_in(key, 1))
+    chosen = c.pick(rank)
+    scoring = c.packed(c.task, chosen, e.validation_starts, jax.random.fold_in(key, 1))
     score = scoring.total.mean(1)
     s = e.seeds
     groups, record = {}, {"candidates": int(k), "starts": int(e.validation_starts),
                           "rollouts_per_gait": int(e.validation_starts * cfg.fitness.samples),
-                          "backend": task.backend}
+                          "backend": c.task.backend}
     for name, sl in (("target_transfer", slice(0, s)), ("target_scratch", slice(s, 2 * s))):
         groups[name] = ("target", jax.tree.map(lambda x: x[sl], chosen), score[sl])
         ga_best, ga_best_sel = fit[sl].max(1), sel[sl, 0]  # candidate 0 is the GA's best
@@ -349,7 +383,7 @@ def initial_best(experiment, features=None, recorded=None) -> tuple[dict, dict]:
 
 
 def report_key(config: Config):
-    """The key of a run's report simulations (validation ``fold_in(., 3)``, fidelity ``fold_in(., 1)``)."""
+    """The key of a run's report simulations (validation :func:`validation_key`, fidelity ``fold_in(., 1)``)."""
     return jax.random.fold_in(jax.random.key(config.experiment.terrain_seed), 99)
 
 
@@ -362,7 +396,7 @@ def evaluate_run(experiment) -> dict:
     record = None
     if "target" in experiment.tasks and experiment.states.get("target") is not None and e.validation_starts > 0:
         t0 = time.time()
-        validated, record = validate(experiment, jax.random.fold_in(key, 3))
+        validated, record = validate(experiment, validation_key(cfg))
         experiment.timings["validation_s"] = round(time.time() - t0, 3)
         groups.update(validated)
     out = {"best": {n: (t, jax.tree.map(np.asarray, g), np.asarray(f)) for n, (t, g, f) in groups.items()}}

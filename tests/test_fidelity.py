@@ -116,7 +116,7 @@ def test_the_features_kept_in_the_checkpoint_are_the_stored_ones(smoke_run, tmp_
     assert pipeline.Experiment(RunStore.open(bare), "native", progress=False).checkpointed_features() is None
 
 
-def _benchmark(name: str = "start_luck"):
+def _benchmark(name: str):
     import importlib.util
     from pathlib import Path
 
@@ -127,8 +127,6 @@ def _benchmark(name: str = "start_luck"):
     return mod
 
 
-_start_luck = _benchmark
-
 
 def test_start_luck_spreads_are_the_per_start_records_of_the_robust_fitness(short_config):
     """``benchmarks/start_luck.py``: the mean of a gait's single-start records is its robust fitness over
@@ -137,7 +135,7 @@ def test_start_luck_spreads_are_the_per_start_records_of_the_robust_fitness(shor
     from mjx_hexapod.gaits import tripod_gait
     from mjx_hexapod.task import HexapodTask
 
-    mod = _start_luck()
+    mod = _benchmark("start_luck")
     task = HexapodTask("flat", 0, short_config, "native")
     one = tripod_gait(short_config)
     gaits = jax.tree.map(lambda a: jnp.stack([a, a]), one)
@@ -166,7 +164,7 @@ def test_validation_chooses_on_one_set_of_starts_and_scores_on_another(smoke_run
     exp = pipeline.Experiment(store, "native", progress=False)
     exp.load_final()
     e = exp.config.experiment
-    key = jax.random.fold_in(evaluation.report_key(exp.config), 3)
+    key = evaluation.validation_key(exp.config)
     groups, rec = evaluation.validate(exp, key)
     assert rec["candidates"] == e.validation_candidates == 2 and rec["starts"] == e.validation_starts
     s = e.seeds
@@ -218,7 +216,7 @@ def test_validation_choice_benchmark_makes_the_validations_choice(smoke_run):
     assert cmp["choices"]["ga_best"]["differs_from_validation"] == sum(x > 0 for x in ranks)
     assert all(c["rollouts"] == len(ranks) * 2 * exp.config.fitness.samples for c in cmp["choices"].values())
     # the validation's gaits simulated from the test starts (fold 7 of the validation key), as the script does
-    key = jax.random.fold_in(evaluation.report_key(exp.config), 3)
+    key = evaluation.validation_key(exp.config)
     groups, _ = evaluation.validate(exp, key)
     chosen = jax.tree.map(lambda a, b: jnp.concatenate([a, b]), groups["target_transfer"][1],
                           groups["target_scratch"][1])
