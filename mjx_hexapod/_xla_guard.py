@@ -17,6 +17,20 @@
    core, then gives the calling thread its cores back, so threads started
    later (MuJoCo's native rollout pool) still use all of them.
    ``MJX_HEXAPOD_PIN_XLA=0`` turns it off.
+3. The native backend is a ``jax.pure_callback`` into ``mujoco.rollout``.
+   JAX hands the callback its operands as CPU ``jax.Array``s
+   (``pure_callback_impl`` ``device_put``s them), and turning them into numpy
+   waits for that transfer. With CPU async dispatch on, the transfer is work
+   for the same CPU client whose threads are busy running the program that
+   called back, and on one core it never runs: the process hangs in
+   ``PyArray_bf_getbuffer`` inside the callback (seen once in a native
+   fidelity check under ``taskset -c 0``; ``tests/test_xla_guard.py``
+   reproduces it in a few hundred calls of a vmapped callback, and with
+   dispatch inline it never hangs; jax-ml/jax#24255, #25861).
+   :func:`sync_cpu_dispatch` turns CPU async dispatch off
+   (``jax_cpu_enable_async_dispatch=False``) when :mod:`mjx_hexapod.task` is
+   imported, if no JAX backend has started yet; it does not touch GPU
+   dispatch. ``MJX_HEXAPOD_CPU_ASYNC=1`` keeps async dispatch.
 """
 
 from __future__ import annotations
@@ -86,6 +100,32 @@ def serialise_cpu_pool() -> bool:
             pass
     os.sched_setaffinity(0, cores)  # this (the calling) thread and the threads it starts later
     _SERIALISED = True
+    return True
+
+
+def sync_cpu_dispatch() -> bool:
+    """Run CPU computations inline (``jax_cpu_enable_async_dispatch=False``); see the module docstring.
+
+    Must run before JAX starts its CPU client (the first array or device query); later it cannot take
+    effect and warns. Returns whether CPU dispatch is inline.
+    """
+    if os.environ.get("MJX_HEXAPOD_CPU_ASYNC", "0") == "1":
+        return False
+    import jax
+    from jax._src import xla_bridge
+
+    if not jax.config.read("jax_cpu_enable_async_dispatch"):
+        return True
+    if xla_bridge.backends_are_initialized():
+        warnings.warn(
+            "mjx_hexapod.task was imported after JAX started its backends: CPU async dispatch stays on, "
+            "and a native-backend rollout (a pure_callback) can hang on one core. Import mjx_hexapod.task "
+            "before the first JAX computation, or set jax_cpu_enable_async_dispatch=False yourself.",
+            RuntimeWarning,
+            stacklevel=3,
+        )
+        return False
+    jax.config.update("jax_cpu_enable_async_dispatch", False)
     return True
 
 

@@ -26,11 +26,13 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from mjx_hexapod import constants, kinematics, robot, rollout, terrain as terrain_mod
+from mjx_hexapod import _xla_guard, constants, kinematics, robot, rollout, terrain as terrain_mod
 from mjx_hexapod.config import DEFAULT, Config, ConfigError
 from mjx_hexapod.fitness import Fitness, aggregate, fitness
 from mjx_hexapod.genome import Chromosome
 from mjx_hexapod.operators import init_population
+
+CPU_DISPATCH_INLINE = _xla_guard.sync_cpu_dispatch()  # the native backend's callback must not wait on itself
 
 
 def resolve_backend(backend: str) -> str:
