@@ -12,6 +12,7 @@ from mjx_hexapod import features as feat
 from mjx_hexapod.config import ConfigError, override
 from mjx_hexapod.genome import Chromosome
 from mjx_hexapod.store import RunStore
+from mjx_hexapod.task import HexapodTask
 
 
 def test_fidelity_separates_start_luck_from_the_simulator(smoke_run):
@@ -250,3 +251,32 @@ def test_validation_settings_are_range_checked():
                                 ("validation_starts", 300, "0..256"), ("validation_candidates", 0, "1..mgg.population")):
         with pytest.raises(ConfigError, match=f"experiment.{field}.*{allowed}"):
             override(base, {f"experiment.{field}": bad})
+
+
+def test_fall_rate_benchmark_scores_every_run_alike(smoke_run, tmp_path):
+    """``benchmarks/fall_rate.py``: the reported best gaits simulated from one fixed set of starts, scored by
+    the mean over rollouts whatever the run optimised: a copy of the run that says it optimised a quantile
+    gets the same numbers, and they are the task's own evaluation of those gaits."""
+    import shutil
+
+    out = smoke_run[0]
+    other = tmp_path / "quantile"
+    shutil.copytree(out, other, ignore=shutil.ignore_patterns("checkpoints", "*.mp4", "*.png"))
+    meta = json.loads((other / "config.json").read_text())
+    meta["config"]["fitness"]["aggregate"] = "quantile"
+    (other / "config.json").write_text(json.dumps(meta))
+    fr = _benchmark("fall_rate")
+    a, b = fr.score(out, 1, 1), fr.score(other, 1, 1)
+    assert (a["aggregate_optimised"], b["aggregate_optimised"]) == ("mean", "quantile")
+    assert a["groups"] == b["groups"]
+    res = json.loads((out / "results.json").read_text())
+    g = res["best_gaits"]["target_transfer"]
+    cfg = RunStore.open(out).config
+    task = HexapodTask("rough", cfg.experiment.terrain_seed, cfg, backend="native")
+    gaits = Chromosome(np.asarray(g["postures"], np.float32), np.asarray(g["length"], np.int32))
+    e = cfg.fitness.samples
+    fit = task.evaluate(gaits, jax.random.fold_in(jax.random.key(fr.KEY), 0), samples=e, perturb=True)
+    fresh = a["groups"]["target_transfer"]["fresh starts"]
+    np.testing.assert_allclose(fresh["gait_means"], np.asarray(fit.total), atol=1e-4)
+    assert fresh["failed"] == int(np.asarray(fit.failures).sum()) and fresh["rollouts"] == len(g["length"]) * e
+    assert a["groups"]["target_transfer"]["unseen terrains"]["rollouts"] == len(g["length"])

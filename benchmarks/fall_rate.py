@@ -1,0 +1,107 @@
+"""How often the reported best target gaits of runs fall, on starts none of the runs saw, scored alike.
+
+    python benchmarks/fall_rate.py runs/a/default runs/b/default [--starts 16] [--terrains 2] [--json OUT.json]
+
+For each run folder, the best target gaits of both groups (``results.json`` ``best_gaits``: the
+validated gaits where the run validated) are simulated natively on the run's target terrain from
+``--starts`` x E fresh perturbed starts, and on ``--terrains`` unseen rough terrains (the run's seed
++ 1000 on: neither the run nor its fidelity check simulated them) from ``--starts`` starts each. The
+starts come from one fixed key, the same for every run,
+and every run's gaits are scored with the mean over rollouts (failed rollouts at ``fitness.worst``)
+whatever fitness the run itself optimised (``fitness.aggregate``), so runs that optimised different
+fitnesses are compared on one scale. Prints per run and group: mean fitness, failed rollouts, gaits
+with at least one fall, failures by cause.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+import time
+from pathlib import Path
+
+import mjx_hexapod  # noqa: F401  (CPU hang guard before jax)
+
+import jax
+import numpy as np
+
+from mjx_hexapod.config import override
+from mjx_hexapod.fitness import CAUSES
+from mjx_hexapod.genome import Chromosome
+from mjx_hexapod.store import RunStore
+from mjx_hexapod.task import HexapodTask
+
+GROUPS = ("target_transfer", "target_scratch")
+KEY = 20261216  # one set of starts for every run compared
+
+
+def score(run_dir: Path, starts: int, terrains: int) -> dict:
+    store = RunStore.open(run_dir)
+    cfg = override(store.config, {"fitness.aggregate": "mean"})
+    res = json.loads((run_dir / "results.json").read_text())
+    e = cfg.fitness.samples
+    seeds = [cfg.experiment.terrain_seed] + [cfg.experiment.terrain_seed + 1000 + i for i in range(terrains)]
+    out = {"run": str(run_dir), "aggregate_optimised": store.config.fitness.aggregate,
+           "samples": e, "starts": starts, "terrain_seeds": seeds, "groups": {}}
+    for group in GROUPS:
+        g = res["best_gaits"][group]
+        gaits = Chromosome(np.asarray(g["postures"], np.float32), np.asarray(g["length"], np.int32))
+        per_terrain = []
+        for i, seed in enumerate(seeds):
+            task = HexapodTask("rough", seed, cfg, backend="native")
+            n = starts * e if i == 0 else starts
+            _, per = task.trajectories(gaits, jax.random.fold_in(jax.random.key(KEY), i), samples=n, perturb=True)
+            per_terrain.append(jax.tree.map(np.asarray, per))
+        rows = {}
+        for name, pts in (("fresh starts", per_terrain[:1]), ("unseen terrains", per_terrain[1:])):
+            if not pts:
+                continue
+            total = np.concatenate([p.total for p in pts], -1)  # [gaits, rollouts]
+            fails = np.concatenate([np.asarray(p.failures) for p in pts], -1)
+            rows[name] = {
+                "mean_fitness": float(total.mean()),
+                "gait_means": total.mean(-1).round(4).tolist(),
+                "rollouts": int(fails.size), "failed": int(fails.sum()),
+                "gaits_with_a_fall": int((fails.sum(-1) > 0).sum()), "gaits": int(fails.shape[0]),
+                "causes": {c: int(sum(np.asarray(getattr(p, c)).sum() for p in pts)) for c in CAUSES},
+            }
+        out["groups"][group] = {"reported_fitness": g["fitness"], **rows}
+    return out
+
+
+def main() -> int:
+    p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    p.add_argument("runs", type=Path, nargs="+")
+    p.add_argument("--starts", type=int, default=16, help="fresh starts of E rollouts on the run's terrain (16)")
+    p.add_argument("--terrains", type=int, default=2, help="unseen rough terrains, --starts rollouts each (2)")
+    p.add_argument("--json", type=Path, default=None)
+    a = p.parse_args()
+    if a.starts < 1:
+        p.error(f"--starts={a.starts} is not allowed: 1 or more")
+    if a.terrains < 0:
+        p.error(f"--terrains={a.terrains} is not allowed: 0 or more")
+    for r in a.runs:
+        if not (r / "results.json").exists():
+            p.error(f"{r} has no results.json (a finished run folder is needed)")
+    rows = []
+    for r in a.runs:
+        t = time.time()
+        row = score(r, a.starts, a.terrains)
+        rows.append(row)
+        print(f"{r} (optimised {row['aggregate_optimised']}, {time.time() - t:.0f} s):", flush=True)
+        for group, g in row["groups"].items():
+            for name in ("fresh starts", "unseen terrains"):
+                if name in g:
+                    s = g[name]
+                    causes = ", ".join(f"{c} {n}" for c, n in s["causes"].items() if n)
+                    print(f"  {group:16s} {name:15s} mean {s['mean_fitness']:.3f}  failed {s['failed']} of "
+                          f"{s['rollouts']} ({100 * s['failed'] / s['rollouts']:.1f}%)  gaits with a fall "
+                          f"{s['gaits_with_a_fall']} of {s['gaits']}  [{causes or 'none'}]", flush=True)
+    if a.json:
+        a.json.write_text(json.dumps(rows, indent=1))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
