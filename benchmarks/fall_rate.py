@@ -6,10 +6,10 @@ For each run folder, the best target gaits of both groups (``results.json`` ``be
 validated gaits where the run validated) are simulated natively on the run's target terrain from
 ``--starts`` x E fresh perturbed starts, and on ``--terrains`` unseen rough terrains (the run's seed
 + 1000 on: neither the run nor its fidelity check simulated them) from ``--starts`` starts each. The
-starts come from one fixed key, the same for every run,
-and every run's gaits are scored with the mean over rollouts (failed rollouts at ``fitness.worst``)
-whatever fitness the run itself optimised (``fitness.aggregate``), so runs that optimised different
-fitnesses are compared on one scale. Prints per run and group: mean fitness, failed rollouts, gaits
+starts come from one fixed key (``--key``), the same for every run, and every run's gaits are scored
+with the mean over rollouts (failed rollouts at ``fitness.worst``) whatever fitness the run itself
+optimised (``fitness.aggregate``), so runs that optimised different fitnesses are compared on one
+scale. Prints per run and group: mean fitness, failed rollouts, gaits
 with at least one fall, failures by cause.
 """
 
@@ -36,14 +36,14 @@ GROUPS = ("target_transfer", "target_scratch")
 KEY = 20261216  # one set of starts for every run compared
 
 
-def score(run_dir: Path, starts: int, terrains: int) -> dict:
+def score(run_dir: Path, starts: int, terrains: int, key: int = KEY) -> dict:
     store = RunStore.open(run_dir)
     cfg = override(store.config, {"fitness.aggregate": "mean"})
     res = json.loads((run_dir / "results.json").read_text())
     e = cfg.fitness.samples
     seeds = [cfg.experiment.terrain_seed] + [cfg.experiment.terrain_seed + 1000 + i for i in range(terrains)]
     out = {"run": str(run_dir), "aggregate_optimised": store.config.fitness.aggregate,
-           "samples": e, "starts": starts, "terrain_seeds": seeds, "groups": {}}
+           "samples": e, "starts": starts, "terrain_seeds": seeds, "key": key, "groups": {}}
     for group in GROUPS:
         g = res["best_gaits"][group]
         gaits = Chromosome(np.asarray(g["postures"], np.float32), np.asarray(g["length"], np.int32))
@@ -51,7 +51,7 @@ def score(run_dir: Path, starts: int, terrains: int) -> dict:
         for i, seed in enumerate(seeds):
             task = HexapodTask("rough", seed, cfg, backend="native")
             n = starts * e if i == 0 else starts
-            _, per = task.trajectories(gaits, jax.random.fold_in(jax.random.key(KEY), i), samples=n, perturb=True)
+            _, per = task.trajectories(gaits, jax.random.fold_in(jax.random.key(key), i), samples=n, perturb=True)
             per_terrain.append(jax.tree.map(np.asarray, per))
         rows = {}
         for name, pts in (("fresh starts", per_terrain[:1]), ("unseen terrains", per_terrain[1:])):
@@ -62,7 +62,7 @@ def score(run_dir: Path, starts: int, terrains: int) -> dict:
             rows[name] = {
                 "mean_fitness": float(total.mean()),
                 "gait_means": total.mean(-1).round(4).tolist(),
-                "rollouts": int(fails.size), "failed": int(fails.sum()),
+                "rollouts": int(fails.size), "failed": int(fails.sum()), "gait_failed": fails.sum(-1).tolist(),
                 "gaits_with_a_fall": int((fails.sum(-1) > 0).sum()), "gaits": int(fails.shape[0]),
                 "causes": {c: int(sum(np.asarray(getattr(p, c)).sum() for p in pts)) for c in CAUSES},
             }
@@ -75,6 +75,7 @@ def main() -> int:
     p.add_argument("runs", type=Path, nargs="+")
     p.add_argument("--starts", type=int, default=16, help="fresh starts of E rollouts on the run's terrain (16)")
     p.add_argument("--terrains", type=int, default=2, help="unseen rough terrains, --starts rollouts each (2)")
+    p.add_argument("--key", type=int, default=KEY, help=f"seed of the starts, the same for every run ({KEY})")
     p.add_argument("--json", type=Path, default=None)
     a = p.parse_args()
     if a.starts < 1:
@@ -87,7 +88,7 @@ def main() -> int:
     rows = []
     for r in a.runs:
         t = time.time()
-        row = score(r, a.starts, a.terrains)
+        row = score(r, a.starts, a.terrains, a.key)
         rows.append(row)
         print(f"{r} (optimised {row['aggregate_optimised']}, {time.time() - t:.0f} s):", flush=True)
         for group, g in row["groups"].items():
