@@ -9,8 +9,8 @@ validated gaits where the run validated) are simulated natively on the run's tar
 starts come from one fixed key (``--key``), the same for every run, and every run's gaits are scored
 with the mean over rollouts (failed rollouts at ``fitness.worst``) whatever fitness the run itself
 optimised (``fitness.aggregate``), so runs that optimised different fitnesses are compared on one
-scale. Prints per run and group: mean fitness, failed rollouts, gaits
-with at least one fall, failures by cause.
+scale. Prints per run and group: mean fitness, failed rollouts, gaits with at least one fall,
+failures by cause.
 """
 
 from __future__ import annotations
@@ -44,27 +44,31 @@ def score(run_dir: Path, starts: int, terrains: int, key: int = KEY) -> dict:
     seeds = [cfg.experiment.terrain_seed] + [cfg.experiment.terrain_seed + 1000 + i for i in range(terrains)]
     out = {"run": str(run_dir), "aggregate_optimised": store.config.fitness.aggregate,
            "samples": e, "starts": starts, "terrain_seeds": seeds, "key": key, "groups": {}}
-    for group in GROUPS:
-        g = res["best_gaits"][group]
-        gaits = Chromosome(np.asarray(g["postures"], np.float32), np.asarray(g["length"], np.int32))
-        per_terrain = []
-        for i, seed in enumerate(seeds):
-            task = HexapodTask("rough", seed, cfg, backend="native")
-            n = starts * e if i == 0 else starts
-            _, per = task.trajectories(gaits, jax.random.fold_in(jax.random.key(key), i), samples=n, perturb=True)
-            per_terrain.append(jax.tree.map(np.asarray, per))
+    best = [res["best_gaits"][group] for group in GROUPS]
+    bounds = np.cumsum([0] + [len(g["length"]) for g in best])
+    # both groups in one call a terrain: every gait of a call starts from the same starts (common random numbers)
+    gaits = Chromosome(np.concatenate([np.asarray(g["postures"], np.float32) for g in best]),
+                       np.concatenate([np.asarray(g["length"], np.int32) for g in best]))
+    per_terrain = []  # per terrain: per-rollout Fitness [gaits, rollouts] on the host
+    for i, seed in enumerate(seeds):
+        task = HexapodTask("rough", seed, cfg, backend="native")
+        n = starts * e if i == 0 else starts
+        _, per = task.trajectories(gaits, jax.random.fold_in(jax.random.key(key), i), samples=n, perturb=True)
+        per_terrain.append(jax.tree.map(np.asarray, per))
+    for gi, (group, g) in enumerate(zip(GROUPS, best)):
+        sl = slice(bounds[gi], bounds[gi + 1])  # this group's gaits
         rows = {}
         for name, pts in (("fresh starts", per_terrain[:1]), ("unseen terrains", per_terrain[1:])):
             if not pts:
                 continue
-            total = np.concatenate([p.total for p in pts], -1)  # [gaits, rollouts]
-            fails = np.concatenate([np.asarray(p.failures) for p in pts], -1)
+            total = np.concatenate([p.total[sl] for p in pts], -1)  # [gaits, rollouts]
+            fails = np.concatenate([p.failures[sl] for p in pts], -1)
             rows[name] = {
                 "mean_fitness": float(total.mean()),
                 "gait_means": total.mean(-1).round(4).tolist(),
                 "rollouts": int(fails.size), "failed": int(fails.sum()), "gait_failed": fails.sum(-1).tolist(),
                 "gaits_with_a_fall": int((fails.sum(-1) > 0).sum()), "gaits": int(fails.shape[0]),
-                "causes": {c: int(sum(np.asarray(getattr(p, c)).sum() for p in pts)) for c in CAUSES},
+                "causes": {c: int(sum(getattr(p, c)[sl].sum() for p in pts)) for c in CAUSES},
             }
         out["groups"][group] = {"reported_fitness": g["fitness"], **rows}
     return out

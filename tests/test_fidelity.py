@@ -128,7 +128,6 @@ def _benchmark(name: str):
     return mod
 
 
-
 def test_start_luck_spreads_are_the_per_start_records_of_the_robust_fitness(short_config):
     """``benchmarks/start_luck.py``: the mean of a gait's single-start records is its robust fitness over
     those starts (``task.evaluate`` with as many samples, same key), and the summary's numbers on hand-made

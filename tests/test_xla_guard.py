@@ -18,7 +18,7 @@ ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 
 # the host function is shaped like task._rollout_native's: broadcast the vmapped operands, then numpy
 CALLBACK_LOOP = textwrap.dedent("""
-    import os, sys, warnings
+    import sys
     import mjx_hexapod
     import mjx_hexapod.task as task
     import jax, jax.numpy as jnp, numpy as np
@@ -41,10 +41,11 @@ CALLBACK_LOOP = textwrap.dedent("""
 """)
 
 
-def _one_core():
+def _one_core() -> str:
+    """A line that pins the child process to one core."""
     if not hasattr(os, "sched_getaffinity"):
         pytest.skip("needs os.sched_setaffinity (Linux)")
-    return [f"import os; os.sched_setaffinity(0, {{{min(os.sched_getaffinity(0))}}})"]
+    return f"import os; os.sched_setaffinity(0, {{{min(os.sched_getaffinity(0))}}})\n"
 
 
 def _run(code, *args, env=None, timeout=120):
@@ -55,7 +56,7 @@ def _run(code, *args, env=None, timeout=120):
 
 
 def test_importing_the_task_turns_cpu_async_dispatch_off_and_the_callback_loop_finishes_on_one_core():
-    out = _run("\n".join(_one_core()) + "\n" + CALLBACK_LOOP, 800, timeout=150)
+    out = _run(_one_core() + CALLBACK_LOOP, 800, timeout=150)
     assert out.returncode == 0, out.stderr[-2000:]
     assert "inline True False" in out.stdout, out.stdout
     assert "done 800" in out.stdout, out.stdout
@@ -80,7 +81,7 @@ def test_the_guard_warns_when_jax_started_first_and_can_be_turned_off():
 def test_with_async_dispatch_the_same_loop_hangs_on_one_core():
     """The control: what the guard prevents (hangs within a few hundred calls on jaxlib 0.10.2)."""
     try:
-        out = _run("\n".join(_one_core()) + "\n" + CALLBACK_LOOP, 3000, env={"MJX_HEXAPOD_CPU_ASYNC": "1"},
+        out = _run(_one_core() + CALLBACK_LOOP, 3000, env={"MJX_HEXAPOD_CPU_ASYNC": "1"},
                    timeout=60)
     except subprocess.TimeoutExpired:
         return
