@@ -1,9 +1,11 @@
 """How often the reported best target gaits of runs fall, on starts none of the runs saw, scored alike.
 
-    python benchmarks/fall_rate.py runs/a/default runs/b/default [--starts 16] [--terrains 2] [--json OUT.json]
+    python benchmarks/fall_rate.py runs/a/default runs/b/default [--starts 16] [--terrains 2] [--backend native]
+        [--json OUT.json]
 
 For each run folder, the best target gaits of both groups (``results.json`` ``best_gaits``: the
-validated gaits where the run validated) are simulated natively on the run's target terrain from
+validated gaits where the run validated) are simulated (natively, or with ``--backend mjx`` on the other
+backend: the same starts, the same terrains) on the run's target terrain from
 ``--starts`` x E fresh perturbed starts, and on ``--terrains`` unseen rough terrains (the run's seed
 + 1000 on: neither the run nor its fidelity check simulated them) from ``--starts`` starts each. The
 starts come from one fixed key (``--key``), the same for every run, and every run's gaits are scored
@@ -36,14 +38,14 @@ GROUPS = ("target_transfer", "target_scratch")
 KEY = 20261216  # one set of starts for every run compared
 
 
-def score(run_dir: Path, starts: int, terrains: int, key: int = KEY) -> dict:
+def score(run_dir: Path, starts: int, terrains: int, key: int = KEY, backend: str = "native") -> dict:
     store = RunStore.open(run_dir)
     cfg = override(store.config, {"fitness.aggregate": "mean"})
     res = json.loads((run_dir / "results.json").read_text())
     e = cfg.fitness.samples
     seeds = [cfg.experiment.terrain_seed] + [cfg.experiment.terrain_seed + 1000 + i for i in range(terrains)]
     out = {"run": str(run_dir), "aggregate_optimised": store.config.fitness.aggregate,
-           "samples": e, "starts": starts, "terrain_seeds": seeds, "key": key, "groups": {}}
+           "samples": e, "backend": backend, "starts": starts, "terrain_seeds": seeds, "key": key, "groups": {}}
     best = [res["best_gaits"][group] for group in GROUPS]
     bounds = np.cumsum([0] + [len(g["length"]) for g in best])
     # both groups in one call a terrain: every gait of a call starts from the same starts (common random numbers)
@@ -51,7 +53,7 @@ def score(run_dir: Path, starts: int, terrains: int, key: int = KEY) -> dict:
                        np.concatenate([np.asarray(g["length"], np.int32) for g in best]))
     per_terrain = []  # per terrain: per-rollout Fitness [gaits, rollouts] on the host
     for i, seed in enumerate(seeds):
-        task = HexapodTask("rough", seed, cfg, backend="native")
+        task = HexapodTask("rough", seed, cfg, backend=backend)
         n = starts * e if i == 0 else starts
         _, per = task.trajectories(gaits, jax.random.fold_in(jax.random.key(key), i), samples=n, perturb=True)
         per_terrain.append(jax.tree.map(np.asarray, per))
@@ -80,6 +82,8 @@ def main() -> int:
     p.add_argument("--starts", type=int, default=16, help="fresh starts of E rollouts on the run's terrain (16)")
     p.add_argument("--terrains", type=int, default=2, help="unseen rough terrains, --starts rollouts each (2)")
     p.add_argument("--key", type=int, default=KEY, help=f"seed of the starts, the same for every run ({KEY})")
+    p.add_argument("--backend", choices=("native", "mjx"), default="native",
+                   help="simulator of every rollout (native: mujoco.rollout, the reference)")
     p.add_argument("--json", type=Path, default=None)
     a = p.parse_args()
     if a.starts < 1:
@@ -92,9 +96,9 @@ def main() -> int:
     rows = []
     for r in a.runs:
         t = time.time()
-        row = score(r, a.starts, a.terrains, a.key)
+        row = score(r, a.starts, a.terrains, a.key, a.backend)
         rows.append(row)
-        print(f"{r} (optimised {row['aggregate_optimised']}, {time.time() - t:.0f} s):", flush=True)
+        print(f"{r} (optimised {row['aggregate_optimised']}, {a.backend}, {time.time() - t:.0f} s):", flush=True)
         for group, g in row["groups"].items():
             for name in ("fresh starts", "unseen terrains"):
                 if name in g:

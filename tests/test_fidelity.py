@@ -267,6 +267,7 @@ def test_fall_rate_benchmark_scores_every_run_alike(smoke_run, tmp_path):
     fr = _benchmark("fall_rate")
     a, b = fr.score(out, 1, 1), fr.score(other, 1, 1)
     assert (a["aggregate_optimised"], b["aggregate_optimised"]) == ("mean", "quantile")
+    assert a["backend"] == "native"
     assert a["groups"] == b["groups"]
     res = json.loads((out / "results.json").read_text())
     g = res["best_gaits"]["target_transfer"]
