@@ -13,6 +13,15 @@ with the mean over rollouts (failed rollouts at ``fitness.worst``) whatever fitn
 optimised (``fitness.aggregate``), so runs that optimised different fitnesses are compared on one
 scale. Prints per run and group: mean fitness, failed rollouts, gaits with at least one fall,
 failures by cause.
+
+With two or more runs it also compares each run with the first, paired by seed and group (the i-th
+gait of one run against the i-th of the other): the exact Wilcoxon signed-rank test
+(``metrics.paired_test``) of the per-gait fall rates (failed / rollouts) and of the per-gait mean
+fitness, for each look. A ``.json`` written by ``--json`` can stand for its runs, so a comparison
+of kept results needs no simulation:
+
+    python benchmarks/fall_rate.py docs/data/cpu-fall-averse/mean/fall_rate64.json \
+        docs/data/cpu-fall-averse/min/fall_rate64.json
 """
 
 from __future__ import annotations
@@ -31,10 +40,12 @@ import numpy as np
 from mjx_hexapod.config import override
 from mjx_hexapod.fitness import CAUSES
 from mjx_hexapod.genome import Chromosome
+from mjx_hexapod.metrics import paired_test
 from mjx_hexapod.store import RunStore
 from mjx_hexapod.task import HexapodTask
 
 GROUPS = ("target_transfer", "target_scratch")
+LOOKS = ("fresh starts", "unseen terrains")
 KEY = 20261216  # one set of starts for every run compared
 
 
@@ -60,7 +71,7 @@ def score(run_dir: Path, starts: int, terrains: int, key: int = KEY, backend: st
     for gi, (group, g) in enumerate(zip(GROUPS, best)):
         sl = slice(bounds[gi], bounds[gi + 1])  # this group's gaits
         rows = {}
-        for name, pts in (("fresh starts", per_terrain[:1]), ("unseen terrains", per_terrain[1:])):
+        for name, pts in zip(LOOKS, (per_terrain[:1], per_terrain[1:])):
             if not pts:
                 continue
             total = np.concatenate([p.total[sl] for p in pts], -1)  # [gaits, rollouts]
@@ -76,9 +87,35 @@ def score(run_dir: Path, starts: int, terrains: int, key: int = KEY, backend: st
     return out
 
 
+def _per_gait(row: dict, look: str) -> tuple[np.ndarray, np.ndarray]:
+    """(fall rate, mean fitness) of every gait of a row's look, groups in ``GROUPS`` order."""
+    rates, means = [], []
+    for group in GROUPS:
+        s = row["groups"][group][look]
+        rates.append(np.asarray(s["gait_failed"], float) / (s["rollouts"] / s["gaits"]))
+        means.append(np.asarray(s["gait_means"], float))
+    return np.concatenate(rates), np.concatenate(means)
+
+
+def compare(base: dict, other: dict) -> dict:
+    """``other`` against ``base`` per look both have: mean per-gait fall rate and fitness of each, the
+    difference (other - base) and the exact paired Wilcoxon p of each, paired gait by gait."""
+    out = {}
+    for look in LOOKS:
+        if look not in base["groups"][GROUPS[0]] or look not in other["groups"][GROUPS[0]]:
+            continue
+        (ra, ma), (rb, mb) = _per_gait(base, look), _per_gait(other, look)
+        if ra.shape != rb.shape:
+            raise ValueError(f"{other['run']} has {rb.size} gaits, {base['run']} {ra.size}: they do not pair")
+        out[look] = {"fall_rate": [float(ra.mean()), float(rb.mean())], "fall_rate_p": paired_test(rb, ra)["p_value"],
+                     "fitness": [float(ma.mean()), float(mb.mean())], "fitness_diff": float(mb.mean() - ma.mean()),
+                     "fitness_p": paired_test(mb, ma)["p_value"], "pairs": int(ra.size)}
+    return out
+
+
 def main() -> int:
     p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    p.add_argument("runs", type=Path, nargs="+")
+    p.add_argument("runs", type=Path, nargs="+", help="run folders, or JSON files written by --json")
     p.add_argument("--starts", type=int, default=16, help="fresh starts of E rollouts on the run's terrain (16)")
     p.add_argument("--terrains", type=int, default=2, help="unseen rough terrains, --starts rollouts each (2)")
     p.add_argument("--key", type=int, default=KEY, help=f"seed of the starts, the same for every run ({KEY})")
@@ -91,25 +128,39 @@ def main() -> int:
     if a.terrains < 0:
         p.error(f"--terrains={a.terrains} is not allowed: 0 or more")
     for r in a.runs:
-        if not (r / "results.json").exists():
-            p.error(f"{r} has no results.json (a finished run folder is needed)")
+        if r.suffix != ".json" and not (r / "results.json").exists():
+            p.error(f"{r} has no results.json (a finished run folder, or a JSON written by --json, is needed)")
     rows = []
     for r in a.runs:
         t = time.time()
-        row = score(r, a.starts, a.terrains, a.key, a.backend)
-        rows.append(row)
-        print(f"{r} (optimised {row['aggregate_optimised']}, {a.backend}, {time.time() - t:.0f} s):", flush=True)
-        for group, g in row["groups"].items():
-            for name in ("fresh starts", "unseen terrains"):
-                if name in g:
-                    s = g[name]
-                    causes = ", ".join(f"{c} {n}" for c, n in s["causes"].items() if n)
-                    print(f"  {group:16s} {name:15s} mean {s['mean_fitness']:.3f}  failed {s['failed']} of "
-                          f"{s['rollouts']} ({100 * s['failed'] / s['rollouts']:.1f}%)  gaits with a fall "
-                          f"{s['gaits_with_a_fall']} of {s['gaits']}  [{causes or 'none'}]", flush=True)
+        kept = json.loads(r.read_text()) if r.suffix == ".json" else [score(r, a.starts, a.terrains, a.key, a.backend)]
+        for row in kept:
+            rows.append(row)
+            how = f"read from {r}" if r.suffix == ".json" else f"{time.time() - t:.0f} s"
+            print(f"{row['run']} (optimised {row['aggregate_optimised']}, {row.get('backend', 'native')}, key {row['key']}, "
+                  f"{how}):", flush=True)
+            _print_row(row)
+    for row in rows[1:]:
+        print(f"{row['run']} against {rows[0]['run']} (paired by seed and group, exact Wilcoxon):", flush=True)
+        for look, c in compare(rows[0], row).items():
+            print(f"  {look:15s} fall rate {100 * c['fall_rate'][0]:.2f}% -> {100 * c['fall_rate'][1]:.2f}% "
+                  f"(p {c['fall_rate_p']:.3f})  fitness {c['fitness'][0]:.3f} -> {c['fitness'][1]:.3f} "
+                  f"({c['fitness_diff']:+.3f}, p {c['fitness_p']:.3f})  [{c['pairs']} pairs]", flush=True)
     if a.json:
         a.json.write_text(json.dumps(rows, indent=1))
     return 0
+
+
+def _print_row(row: dict) -> None:
+    """The per-group lines of one run."""
+    for group, g in row["groups"].items():
+        for name in LOOKS:
+            if name in g:
+                s = g[name]
+                causes = ", ".join(f"{c} {n}" for c, n in s["causes"].items() if n)
+                print(f"  {group:16s} {name:15s} mean {s['mean_fitness']:.3f}  failed {s['failed']} of "
+                      f"{s['rollouts']} ({100 * s['failed'] / s['rollouts']:.1f}%)  gaits with a fall "
+                      f"{s['gaits_with_a_fall']} of {s['gaits']}  [{causes or 'none'}]", flush=True)
 
 
 if __name__ == "__main__":

@@ -1,6 +1,7 @@
 """The fidelity check on the shared smoke run's best gaits (native backend only, so no MJX compile here)."""
 
 import json
+import sys
 
 import jax
 import jax.numpy as jnp
@@ -280,3 +281,38 @@ def test_fall_rate_benchmark_scores_every_run_alike(smoke_run, tmp_path):
     np.testing.assert_allclose(fresh["gait_means"], np.asarray(fit.total), atol=1e-4)
     assert fresh["failed"] == int(np.asarray(fit.failures).sum()) and fresh["rollouts"] == len(g["length"]) * e
     assert a["groups"]["target_transfer"]["unseen terrains"]["rollouts"] == len(g["length"])
+
+
+def test_fall_rate_compares_runs_gait_by_gait_with_the_exact_test(tmp_path, monkeypatch, capsys):
+    """``benchmarks/fall_rate.py`` on kept JSON rows: per-gait fall rates and fitness paired gait by gait, the
+    exact Wilcoxon p of hand-made rows (5 pairs, all one way: 2 / 2^5), and gaits that do not pair refused."""
+    fr = _benchmark("fall_rate")
+
+    def row(name, failed, means, rollouts=8):
+        groups, at = {}, 0
+        for group, n in zip(fr.GROUPS, (3, 2)):
+            f, m = failed[at:at + n], means[at:at + n]
+            at += n
+            look = {"mean_fitness": float(np.mean(m)), "gait_means": m, "rollouts": rollouts * n, "failed": sum(f),
+                    "gait_failed": f, "gaits_with_a_fall": sum(x > 0 for x in f), "gaits": n, "causes": {}}
+            groups[group] = {"reported_fitness": m, "fresh starts": look}
+        return {"run": name, "aggregate_optimised": "mean", "backend": "native", "key": 1, "groups": groups}
+
+    base = row("a", [4, 3, 2, 5, 1], [2.0, 2.1, 2.2, 2.3, 2.4])
+    other = row("b", [0, 1, 1, 0, 0], [2.5, 2.3, 2.3, 2.6, 2.45], rollouts=16)  # E twice: twice the rollouts
+    c = fr.compare(base, other)["fresh starts"]
+    assert c["pairs"] == 5 and c["fall_rate_p"] == pytest.approx(0.0625) and c["fitness_p"] == pytest.approx(0.0625)
+    np.testing.assert_allclose(c["fall_rate"], [15 / 40, 2 / 80])
+    assert c["fitness_diff"] == pytest.approx(np.mean([0.5, 0.2, 0.1, 0.3, 0.05]))
+    short = row("c", [0, 1, 1, 0, 0], [2.5, 2.3, 2.3, 2.6, 2.45])
+    short["groups"][fr.GROUPS[1]]["fresh starts"].update(gait_failed=[0], gait_means=[2.4], gaits=1, rollouts=8)
+    with pytest.raises(ValueError, match="do not pair"):
+        fr.compare(base, short)
+    files = []
+    for r in (base, other):
+        files.append(tmp_path / f"{r['run']}.json")
+        files[-1].write_text(json.dumps([r]))
+    monkeypatch.setattr(sys, "argv", ["fall_rate.py", *map(str, files)])
+    assert fr.main() == 0
+    out = capsys.readouterr().out
+    assert "b against a" in out and "fall rate 37.50% -> 2.50% (p 0.062)" in out, out
