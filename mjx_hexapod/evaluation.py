@@ -359,8 +359,9 @@ def initial_best(experiment, features=None, recorded=None) -> tuple[dict, dict]:
     Rebuilds and evaluates generation 0 again (:meth:`~mjx_hexapod.pipeline.Experiment.initial_evaluation`,
     from ``features``, default the run's). Returns ``(groups, check)``: ``groups`` = ``{"initial_transfer" |
     "initial_scratch": ("target", Chromosome[S], GA fitness[S])}``, the GA fitness being ``recorded``
-    (default: the run's generation-0 history) where there is one, else this evaluation; ``check`` = how far
-    this evaluation's best per run lies from the record (0 when the run's own backend reproduces it).
+    (default: the run's generation-0 history) where there is one, else this evaluation; ``check`` = this evaluation's
+    best per run (``evaluated``, transfer runs first) and how far it lies from the record (0 when the run's
+    own backend reproduces it).
     """
     s = experiment.config.experiment.seeds
     _, pop, fit = experiment.initial_evaluation("target", features)
@@ -369,7 +370,7 @@ def initial_best(experiment, features=None, recorded=None) -> tuple[dict, dict]:
     fmax = total.max(1)
     if recorded is None and experiment.history.get("target") is not None:
         recorded = experiment.history["target"]["best"][0]
-    check = {"backend": experiment.backend}
+    check = {"backend": experiment.backend, "evaluated": fmax.tolist()}
     if recorded is not None:
         recorded = np.asarray(recorded, float)
         diff = np.abs(fmax - recorded)

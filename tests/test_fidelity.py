@@ -67,6 +67,9 @@ def test_the_jumpstart_gaits_are_rebuilt_exactly_and_get_the_same_second_look(sm
     # a wrong record is reported as such, not silently accepted
     _, bad = evaluation.initial_best(exp, features, [r + 0.5 for r in recorded])
     assert not bad["same_best"] and abs(bad["max_abs_difference"] - 0.5) < 1e-5
+    # the re-evaluated bests are kept beside the record, whichever record it is compared with
+    assert bad["evaluated"] == check["evaluated"] and len(check["evaluated"]) == 2 * s
+    np.testing.assert_allclose(check["evaluated"], recorded, rtol=0, atol=1e-6)
     final = {"source": ("source", Chromosome(jnp.asarray(res["best_gaits"]["source"]["postures"], jnp.float32),
                                              jnp.asarray(res["best_gaits"]["source"]["length"], jnp.int32)),
                         res["best_gaits"]["source"]["ga_fitness"])}
