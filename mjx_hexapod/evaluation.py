@@ -44,6 +44,7 @@ import numpy as np
 from mjx_hexapod.config import Config, override
 from mjx_hexapod.fitness import CAUSES, Fitness
 from mjx_hexapod.genome import Chromosome
+from mjx_hexapod.programs import StoredProgram
 from mjx_hexapod.task import HexapodTask
 
 FIDELITY_ITERATIONS = 50
@@ -90,8 +91,9 @@ class PackedEvaluator:
 
     def __init__(self, runs: int, population: int, config: Config):
         self.runs, self.population, self.config = runs, population, config
-        self.evaluate_runs = jax.jit(lambda task, pop, keys, perturb: jax.vmap(
-            lambda x, k: task.evaluate(x, k, perturb=perturb))(pop, keys))
+        self.evaluate_runs = StoredProgram(
+            lambda task, pop, keys, perturb: jax.vmap(lambda x, k: task.evaluate(x, k, perturb=perturb))(pop, keys),
+            "packed_evaluation", when=lambda task, *rest: task.backend == "mjx")
 
     def __call__(self, task: HexapodTask, gaits: Chromosome, copies: int, key, perturb: bool = True,
                  exact: bool | None = None) -> Fitness:

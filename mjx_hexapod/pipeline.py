@@ -41,6 +41,7 @@ from mjx_hexapod.config import Config
 from mjx_hexapod.fitness import CAUSES
 from mjx_hexapod.gaits import tripod_gait
 from mjx_hexapod.genome import Chromosome
+from mjx_hexapod.programs import StoredProgram
 from mjx_hexapod.operators import init_population
 from mjx_hexapod.store import RunFolderError, RunStore
 from mjx_hexapod.task import HexapodTask, resolve_backend
@@ -326,7 +327,9 @@ class Experiment:
             def chunk(state, task, params):
                 return evolution.run_block(state, task.evaluate, params, n, config)
 
-            self._chunks[n] = jax.jit(chunk, donate_argnums=0)
+            # kept on disk for the next process (programs.py): the config and n are what it closes over
+            self._chunks[n] = StoredProgram(chunk, "chunk", static=(config, n), donate_argnums=(0,),
+                                            when=lambda state, task, params: task.backend == "mjx")
         return self._chunks[n]
 
     # -------------------------------------------------------- checkpoints

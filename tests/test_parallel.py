@@ -108,3 +108,66 @@ def test_the_compilation_cache_keeps_small_programs_too(tmp_path):
     p = run_python(CACHE, {"MJX_HEXAPOD_CACHE": str(folder)})
     assert p.returncode == 0, p.stderr[-3000:]
     assert folder.is_dir() and any(folder.iterdir()), "a program that compiles in milliseconds was not cached"
+
+
+STORED = """
+import json, os, sys
+from mjx_hexapod import pipeline
+import jax, jax.numpy as jnp, numpy as np
+import mjx_hexapod as mh
+from mjx_hexapod import genome, programs
+from mjx_hexapod.config import override
+from mjx_hexapod.programs import StoredProgram
+from mjx_hexapod.task import HexapodTask
+
+pipeline.enable_compilation_cache()
+cfg = override(mh.DEFAULT, {"control.episode_time": 0.3, "control.settle_time": 0.1, "fitness.samples": 1})
+traced = []
+
+def evaluate(task, pop, key):
+    traced.append(1)  # runs only while the program is traced
+    return task.evaluate(pop, key).total
+
+pop = genome.stack([mh.tripod_gait(cfg), mh.tripod_gait(cfg, swing_deg=30.0)])
+key = jax.random.key(3)
+prog = StoredProgram(evaluate, "test_evaluate", static=cfg, when=lambda task, *a: task.backend == "mjx")
+got = np.asarray(prog(HexapodTask("rough", 0, cfg, "mjx"), pop, key))
+# another terrain seed is the same program (the blocks are arguments, not constants): no second export
+other = np.asarray(prog(HexapodTask("rough", 5, cfg, "mjx"), pop, key))
+n_traced = len(traced)
+ref = np.asarray(jax.jit(evaluate)(HexapodTask("rough", 0, cfg, "mjx"), pop, key))
+native = StoredProgram(evaluate, "test_evaluate", static=cfg, when=lambda task, *a: task.backend == "mjx")
+native(HexapodTask("flat", 0, cfg, "native"), pop, key)
+print("RESULT " + json.dumps(dict(got=got.tolist(), other=other.tolist(), ref=ref.tolist(), traced=n_traced,
+                                   stats=prog.stats, native=native.stats,
+                                   files=sorted(os.listdir(programs.folder())))))
+"""
+
+
+def test_stored_programs_are_kept_between_processes_and_give_the_jitted_results(tmp_path):
+    """An MJX evaluation exported by one process is read by the next, which does not trace it again and
+    gets the same numbers bit for bit as ``jax.jit``; another terrain seed reuses the program; a native
+    task (host callbacks) goes through ``jax.jit``; ``MJX_HEXAPOD_EXPORT=0`` turns the store off."""
+    import json
+
+    env = {"MJX_HEXAPOD_CACHE": str(tmp_path / "cache")}
+
+    def result(extra=None):
+        p = run_python(STORED, {**env, **(extra or {})})
+        assert p.returncode == 0, p.stderr[-3000:]
+        return json.loads(p.stdout.split("RESULT ", 1)[1])
+
+    first, second = result(), result()
+    assert first["stats"] == {"exported": 1, "loaded": 0, "jitted": 0}, first["stats"]
+    assert second["stats"] == {"exported": 0, "loaded": 1, "jitted": 0} and second["traced"] == 0, second
+    assert first["traced"] == 1 and len(first["files"]) == 1 and second["files"] == first["files"]
+    for r in (first, second):
+        assert r["got"] == r["ref"] and r["native"] == {"exported": 0, "loaded": 0, "jitted": 1}
+        assert r["other"] != r["got"]  # the other terrain was simulated, not the first one again
+    assert second["got"] == first["got"] and second["other"] == first["other"]
+    off = result({"MJX_HEXAPOD_EXPORT": "0"})
+    assert off["stats"] == {"exported": 0, "loaded": 0, "jitted": 2} and off["got"] == first["got"]
+    # a corrupt file is exported again, not run
+    (tmp_path / "cache" / "exported" / first["files"][0]).write_bytes(b"not a program")
+    again = result()
+    assert again["stats"]["exported"] == 1 and again["got"] == first["got"]

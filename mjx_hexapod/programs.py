@@ -1,0 +1,181 @@
+"""Traced programs kept on disk (``jax.export``), so a repeated or resumed run skips tracing and lowering.
+
+JAX's persistent compilation cache (:func:`mjx_hexapod.pipeline.enable_compilation_cache`) keeps XLA's
+compiled programs, not the Python tracing and the lowering to StableHLO that come before the cache is
+even asked: for each of a run's big MJX programs (a task's initial evaluation, its chunk of generations)
+that is 6-14 s on a 2-core CPU, every time a process starts. :class:`StoredProgram` is ``jax.jit`` with
+a second cache in front: the first call exports the traced program (``jax.export``), writes it to
+``<compilation cache>/exported/<key>.pkl`` and runs it; a later process with the same key reads it and
+only lowers a call of it (a fraction of a second), which the compilation cache then finds compiled.
+
+The key covers everything the program depends on: the function's name and the values it closes over
+(``static``, e.g. the config and the number of generations), the arguments' tree structure with its
+static data (pickled: the config inside a task, the MJX model's static fields) and every leaf's shape,
+dtype and weak type, the platform and device kind, the versions of jax, jaxlib, mujoco and mujoco-mjx,
+and a hash of this package's source files. A change to any of them is a new key, so a stale program is
+never run; old files are only disk space.
+
+Off (plain ``jax.jit``) where a program cannot be exported or should not be: programs with host
+callbacks (the native backend), arguments spread over several devices, no compilation cache folder,
+or ``MJX_HEXAPOD_EXPORT=0``. Results are the same bit for bit as the jitted function's
+(``tests/test_parallel.py``).
+"""
+
+from __future__ import annotations
+
+import functools
+import hashlib
+import os
+import pickle
+from pathlib import Path
+
+import jax
+
+VERSION = 1  # of the file layout below
+
+
+@functools.lru_cache(maxsize=1)
+def code_hash() -> str:
+    """sha256 of this package's source files (names and contents) and the simulator's versions."""
+    from importlib import metadata
+
+    h = hashlib.sha256()
+    root = Path(__file__).parent
+    for p in sorted(root.rglob("*.py")):
+        h.update(str(p.relative_to(root)).encode())
+        h.update(p.read_bytes())
+    for dist in ("jax", "jaxlib", "mujoco", "mujoco-mjx"):
+        try:
+            h.update(f"{dist}={metadata.version(dist)}".encode())
+        except metadata.PackageNotFoundError:
+            h.update(f"{dist}=none".encode())
+    return h.hexdigest()
+
+
+def folder() -> Path | None:
+    """``<compilation cache>/exported``, or None where stored programs are off."""
+    if os.environ.get("MJX_HEXAPOD_EXPORT", "1") == "0":
+        return None
+    cache = jax.config.jax_compilation_cache_dir
+    return Path(cache) / "exported" if cache else None
+
+
+def _leaf_spec(x) -> tuple:
+    aval = jax.typeof(x) if hasattr(jax, "typeof") else jax.core.get_aval(x)
+    return tuple(aval.shape), str(aval.dtype), bool(getattr(aval, "weak_type", False))
+
+
+def _one_device(leaves) -> bool:
+    for x in leaves:
+        sharding = getattr(x, "sharding", None)
+        if sharding is not None and len(sharding.device_set) > 1:
+            return False
+    return True
+
+
+class StoredProgram:
+    """``jax.jit(fn, donate_argnums)`` whose traced program is kept on disk between processes.
+
+    ``name`` and ``static`` (any picklable value: what ``fn`` closes over) enter the key; so do the
+    arguments' structure and shapes, as for ``jax.jit``. ``when(*args)``: whether this call may be
+    stored (e.g. only for an MJX task: a native one's host callbacks cannot be exported, and trying
+    would trace the program twice). ``stats`` counts the calls that exported a
+    program (``exported``), read one (``loaded``) or fell back to ``jax.jit`` (``jitted``).
+    """
+
+    def __init__(self, fn, name: str, static=None, donate_argnums: tuple = (), when=None):
+        self.fn, self.name, self.static, self.when = fn, name, static, when
+        self.donate_argnums = tuple(donate_argnums)
+        self._jit = jax.jit(fn, donate_argnums=self.donate_argnums)
+        self._static_bytes = pickle.dumps(static)
+        self._calls: dict = {}  # key -> (jitted call of the exported program, output tree structure)
+        self._off: set = set()  # keys that cannot be exported
+        self.stats = {"exported": 0, "loaded": 0, "jitted": 0}
+
+    def _cache_size(self) -> int:
+        """Compiled executables behind this program (``jax.jit``'s count, over every path)."""
+        return self._jit._cache_size() + sum(call._cache_size() for call, _ in self._calls.values())
+
+    def lower(self, *args):
+        """The plain jitted function's ``lower`` (for inspection; not stored)."""
+        return self._jit.lower(*args)
+
+    def key(self, treedef, leaves) -> str:
+        h = hashlib.sha256()
+        dev = jax.devices()[0]
+        for part in (f"v{VERSION}", self.name, code_hash(), dev.platform, getattr(dev, "device_kind", ""),
+                     repr(self.donate_argnums)):
+            h.update(part.encode() + b"\0")
+        h.update(self._static_bytes)
+        h.update(pickle.dumps(treedef))
+        h.update(repr([_leaf_spec(x) for x in leaves]).encode())
+        return h.hexdigest()[:40]
+
+    def __call__(self, *args):
+        where = folder()
+        leaves, treedef = jax.tree.flatten(args)
+        if where is None or (self.when is not None and not self.when(*args)) or not _one_device(leaves):
+            self.stats["jitted"] += 1
+            return self._jit(*args)
+        try:
+            key = self.key(treedef, leaves)
+        except (pickle.PicklingError, TypeError, AttributeError):  # static data that cannot be pickled
+            self.stats["jitted"] += 1
+            return self._jit(*args)
+        if key in self._off:
+            self.stats["jitted"] += 1
+            return self._jit(*args)
+        if key not in self._calls:
+            path = where / f"{key}.pkl"
+            entry = self._load(path, treedef) or self._export(path, treedef, leaves, key)
+            if entry is None:
+                self.stats["jitted"] += 1
+                return self._jit(*args)
+            self._calls[key] = entry
+        call, out_tree = self._calls[key]
+        return jax.tree.unflatten(out_tree, call(*leaves))
+
+    def _donated_leaves(self, treedef) -> tuple:
+        """Leaf indices of the donated arguments (the flattened arguments are one tuple)."""
+        sizes = [c.num_leaves for c in treedef.children()]
+        starts = [sum(sizes[:i]) for i in range(len(sizes))]
+        return tuple(j for i in self.donate_argnums for j in range(starts[i], starts[i] + sizes[i]))
+
+    def _wrap(self, exported, out_tree, treedef):
+        return jax.jit(lambda *leaves: exported.call(*leaves), donate_argnums=self._donated_leaves(treedef)), out_tree
+
+    def _load(self, path: Path, treedef):
+        if not path.exists():
+            return None
+        try:
+            with open(path, "rb") as f:
+                blob, out_tree = pickle.load(f)
+            exported = jax.export.deserialize(bytearray(blob))
+        except Exception:  # a truncated or foreign file: export again (and overwrite it)
+            return None
+        self.stats["loaded"] += 1
+        return self._wrap(exported, out_tree, treedef)
+
+    def _export(self, path: Path, treedef, leaves, key):
+        out_tree = []
+
+        def flat(*flat_args):
+            out = self.fn(*jax.tree.unflatten(treedef, flat_args))
+            out_leaves, tree = jax.tree.flatten(out)
+            out_tree.append(tree)
+            return out_leaves
+
+        try:
+            exported = jax.export.export(jax.jit(flat))(*leaves)
+            blob = exported.serialize()
+        except (ValueError, NotImplementedError, TypeError, ImportError):
+            # host callbacks (the native simulator), effects, or no flatbuffers: not exportable
+            self._off.add(key)
+            return None
+        path.parent.mkdir(parents=True, exist_ok=True)
+        tmp = path.with_suffix(f".tmp{os.getpid()}")
+        with open(tmp, "wb") as f:
+            pickle.dump((bytes(blob), out_tree[0]), f)
+        os.replace(tmp, path)  # atomic: a reader sees the old file or the whole new one
+        self.stats["exported"] += 1
+        return self._wrap(exported, out_tree[0], treedef)
