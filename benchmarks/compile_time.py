@@ -1,0 +1,73 @@
+"""What one run pays for compilation, by JAX's own timers: tracing, lowering to MLIR, XLA compilation and
+reading the persistent cache, summed over the whole process of `experiments/transfer.py`.
+
+    python benchmarks/compile_time.py --json OUT.json -- --preset smoke --backend mjx \
+        --experiment.video false --no-progress --out DIR
+
+Everything after ``--`` goes to `experiments/transfer.py`. Run it twice with the same cache folder
+(``MJX_HEXAPOD_CACHE``) to see what a repeated run pays (target 5 of the speed issue); set
+``MJX_HEXAPOD_EXPORT=0`` to see it without the kept traces (``mjx_hexapod/programs.py``). The timers
+are JAX's monitoring events: a trace nested in another (a jitted function called while tracing) is
+timed inside its caller too, so the trace total can exceed the time spent; XLA's event covers the
+persistent cache's reads (also shown alone), so "paid" = tracing + lowering + XLA compile/read.
+"""
+
+import argparse
+import json
+import os
+import sys
+import time
+from collections import defaultdict
+
+import mjx_hexapod  # noqa: F401  (CPU hang guard before jax)
+import jax
+
+EVENTS = {
+    "/jax/core/compile/jaxpr_trace_duration": "tracing",
+    "/jax/core/compile/jaxpr_to_mlir_module_duration": "lowering",
+    "/jax/core/compile/backend_compile_duration": "XLA compile/read",
+    "/jax/compilation_cache/cache_retrieval_time_sec": "of which reads",
+}
+
+
+def main(argv=None):
+    argv = sys.argv[1:] if argv is None else argv
+    if "--" not in argv:
+        sys.exit("usage: compile_time.py [--json OUT] -- ARGS FOR experiments/transfer.py")
+    cut = argv.index("--")
+    p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    p.add_argument("--json", help="write the totals here")
+    a = p.parse_args(argv[:cut])
+    totals, counts, largest = defaultdict(float), defaultdict(int), defaultdict(float)
+
+    def listen(event, seconds, **kw):
+        if event in EVENTS:
+            name = EVENTS[event]
+            totals[name] += seconds
+            counts[name] += 1
+            largest[name] = max(largest[name], seconds)
+
+    jax.monitoring.register_event_duration_secs_listener(listen)
+    from mjx_hexapod.cli import main as run
+
+    t0 = time.time()
+    rc = run(argv[cut + 1:], description="experiments/transfer.py")
+    wall = time.time() - t0
+    rows = {n: {"seconds": round(totals[n], 3), "events": counts[n], "largest_s": round(largest[n], 3)}
+            for n in EVENTS.values()}
+    print(f"\nrun wall {wall:.1f} s (exit {rc}); MJX_HEXAPOD_EXPORT={os.environ.get('MJX_HEXAPOD_EXPORT', '1')}, "
+          f"cache {jax.config.jax_compilation_cache_dir}")
+    for n, r in rows.items():
+        print(f"  {n:16s} {r['seconds']:8.2f} s over {r['events']:5d} events (largest {r['largest_s']:.2f} s)")
+    paid = sum(rows[n]["seconds"] for n in ("tracing", "lowering", "XLA compile/read"))
+    print(f"  paid for compilation: {paid:.1f} s")
+    if a.json:
+        with open(a.json, "w") as f:
+            json.dump({"command": "python benchmarks/compile_time.py " + " ".join(argv), "wall_s": round(wall, 3),
+                       "exit": rc, "export": os.environ.get("MJX_HEXAPOD_EXPORT", "1"),
+                       "device": str(jax.devices()[0]), "timers": rows, "paid_s": round(paid, 3)}, f, indent=1)
+    return rc
+
+
+if __name__ == "__main__":
+    sys.exit(main())
