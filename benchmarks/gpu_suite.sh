@@ -9,6 +9,8 @@
 #   bash benchmarks/gpu_suite.sh study  OUT [RUN [ARGS...]]  # the 20-seed study (experiments/study.py
 #                                                  --preset study ARGS), resumable: an existing RUN is continued
 #   bash benchmarks/gpu_suite.sh baselines OUT [ARGS...]     # experiments/baselines.py --preset study ARGS
+#   bash benchmarks/gpu_suite.sh compile OUT [ARGS...]  # target 5: compilation paid by a first and a repeated
+#                                                  paper-shaped run, kept traces off and on (compile_time.py)
 #   bash benchmarks/gpu_suite.sh fidelity-ab OUT  # the fidelity check of one paper-shaped run (1 + 1 generations),
 #                                                  timed with .baseline-eval/ (`git archive 835e174`: before the
 #                                                  packed same-starts look) and with this version, cache off
@@ -25,7 +27,7 @@
 # for Python 3.12, downloaded with `pip download --no-deps`).
 # Every step prints as it goes and writes JSON under OUT; nvidia-smi samples the GPU every 0.5 s.
 set -uo pipefail
-mode=${1:?mode: bench | paper | study | baselines | fidelity-ab}
+mode=${1:?mode: bench | paper | study | compile | baselines | fidelity-ab}
 out=${2:?output folder}
 mkdir -p "$out"
 python -m pip install -q --no-index --no-deps .wheels/*.whl 2>&1 | tail -1
@@ -73,6 +75,20 @@ fidelity-ab)
     (cd "$d" && MJX_HEXAPOD_CACHE= PYTHONPATH=$d python benchmarks/fidelity.py /tmp/fab --json "$out/fab_$v.json" \
       > "$out/fab_$v.log" 2>&1)
     echo "$v fidelity exit $? $((SECONDS - t)) s"
+  done
+  ;;
+compile)
+  # target 5: what a repeated run pays for compilation (benchmarks/compile_time.py), the traces kept between
+  # processes off (MJX_HEXAPOD_EXPORT=0) and on; paper shapes, 2 + 2 generations, no report simulations.
+  # One fresh cache folder: each mode runs once to fill it, then once more (the repeated run).
+  export MJX_HEXAPOD_CACHE=/tmp/jax-cache-compile
+  for ex in 0 1; do
+    for rep in first repeat; do
+      MJX_HEXAPOD_EXPORT=$ex python benchmarks/compile_time.py --json "$out/compile_export${ex}_$rep.json" -- \
+        --preset paper --generations 2 --target-generations 2 --block 2 --backend mjx --experiment.video false \
+        --experiment.fidelity false --experiment.generalisation_terrains 0 --no-progress \
+        --out "/tmp/compile-$ex-$rep" "${@:3}" 2>&1 | tail -7
+    done
   done
   ;;
 baselines)

@@ -172,10 +172,13 @@ class StoredProgram:
             # host callbacks (the native simulator), effects, or no flatbuffers: not exportable
             self._off.add(key)
             return None
-        path.parent.mkdir(parents=True, exist_ok=True)
-        tmp = path.with_suffix(f".tmp{os.getpid()}")
-        with open(tmp, "wb") as f:
-            pickle.dump((bytes(blob), out_tree[0]), f)
-        os.replace(tmp, path)  # atomic: a reader sees the old file or the whole new one
+        try:
+            path.parent.mkdir(parents=True, exist_ok=True)
+            tmp = path.with_suffix(f".tmp{os.getpid()}")
+            with open(tmp, "wb") as f:
+                pickle.dump((bytes(blob), out_tree[0]), f)
+            os.replace(tmp, path)  # atomic: a reader sees the old file or the whole new one
+        except OSError:  # a read-only or full cache folder: run it, keep nothing
+            pass
         self.stats["exported"] += 1
         return self._wrap(exported, out_tree[0], treedef)
