@@ -17,7 +17,9 @@ never run; old files are only disk space.
 
 Off (plain ``jax.jit``) where a program cannot be exported or should not be: programs with host
 callbacks (the native backend), arguments spread over several devices, no compilation cache folder,
-or ``MJX_HEXAPOD_EXPORT=0``. Results are the same bit for bit as the jitted function's
+or ``MJX_HEXAPOD_EXPORT=0``. A program that fails to export (a callback, or a custom call
+without a stability guarantee) leaves ``<key>.unexportable`` with the reason, and later processes go
+straight to ``jax.jit``. Results are the same bit for bit as the jitted function's
 (``tests/test_parallel.py``).
 """
 
@@ -122,6 +124,8 @@ class StoredProgram:
         except (pickle.PicklingError, TypeError, AttributeError):  # static data that cannot be pickled
             self.stats["jitted"] += 1
             return self._jit(*args)
+        if key not in self._calls and (where / f"{key}.unexportable").exists():
+            self._off.add(key)  # an earlier process found it cannot be exported: do not trace it twice again
         if key in self._off:
             self.stats["jitted"] += 1
             return self._jit(*args)
@@ -168,9 +172,15 @@ class StoredProgram:
         try:
             exported = jax.export.export(jax.jit(flat))(*leaves)
             blob = exported.serialize()
-        except (ValueError, NotImplementedError, TypeError, ImportError):
-            # host callbacks (the native simulator), effects, or no flatbuffers: not exportable
+        except (ValueError, NotImplementedError, TypeError, ImportError) as err:
+            # host callbacks (the native simulator), custom calls without a stability guarantee, effects, or
+            # no flatbuffers: not exportable; a marker spares later processes the try (and its second trace)
             self._off.add(key)
+            try:
+                path.parent.mkdir(parents=True, exist_ok=True)
+                path.with_suffix(".unexportable").write_text(f"{type(err).__name__}: {err}"[:2000])
+            except OSError:
+                pass
             return None
         try:
             path.parent.mkdir(parents=True, exist_ok=True)

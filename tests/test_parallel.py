@@ -138,8 +138,17 @@ n_traced = len(traced)
 ref = np.asarray(jax.jit(evaluate)(HexapodTask("rough", 0, cfg, "mjx"), pop, key))
 native = StoredProgram(evaluate, "test_evaluate", static=cfg, when=lambda task, *a: task.backend == "mjx")
 native(HexapodTask("flat", 0, cfg, "native"), pop, key)
+host_traces = []
+
+def host(x):  # a host callback cannot be exported: marked once, then jitted without another try
+    host_traces.append(1)
+    return jax.pure_callback(lambda v: np.asarray(v) * 2, jax.ShapeDtypeStruct(x.shape, x.dtype), x)
+
+callback = StoredProgram(host, "test_callback")
+doubled = np.asarray(callback(jnp.arange(3.0))).tolist()
 print("RESULT " + json.dumps(dict(got=got.tolist(), other=other.tolist(), ref=ref.tolist(), traced=n_traced,
-                                   stats=prog.stats, native=native.stats,
+                                   stats=prog.stats, native=native.stats, callback=callback.stats,
+                                   doubled=doubled, host_traces=len(host_traces),
                                    files=sorted(os.listdir(programs.folder())))))
 """
 
@@ -160,14 +169,20 @@ def test_stored_programs_are_kept_between_processes_and_give_the_jitted_results(
     first, second = result(), result()
     assert first["stats"] == {"exported": 1, "loaded": 0, "jitted": 0}, first["stats"]
     assert second["stats"] == {"exported": 0, "loaded": 1, "jitted": 0} and second["traced"] == 0, second
-    assert first["traced"] == 1 and len(first["files"]) == 1 and second["files"] == first["files"]
+    programs = [f for f in first["files"] if f.endswith(".pkl")]
+    assert first["traced"] == 1 and len(programs) == 1 and second["files"] == first["files"]
+    assert len(first["files"]) == 2 and any(f.endswith(".unexportable") for f in first["files"])
+    assert first["host_traces"] == 2 and second["host_traces"] == 1  # tried once, by the first process only
+    for r in (first, second):
+        assert r["callback"] == {"exported": 0, "loaded": 0, "jitted": 1} and r["doubled"] == [0.0, 2.0, 4.0]
     for r in (first, second):
         assert r["got"] == r["ref"] and r["native"] == {"exported": 0, "loaded": 0, "jitted": 1}
         assert r["other"] != r["got"]  # the other terrain was simulated, not the first one again
     assert second["got"] == first["got"] and second["other"] == first["other"]
     off = result({"MJX_HEXAPOD_EXPORT": "0"})
     assert off["stats"] == {"exported": 0, "loaded": 0, "jitted": 2} and off["got"] == first["got"]
+    assert off["host_traces"] == 1
     # a corrupt file is exported again, not run
-    (tmp_path / "cache" / "exported" / first["files"][0]).write_bytes(b"not a program")
+    (tmp_path / "cache" / "exported" / programs[0]).write_bytes(b"not a program")
     again = result()
     assert again["stats"]["exported"] == 1 and again["got"] == first["got"]
