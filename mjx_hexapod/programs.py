@@ -176,11 +176,12 @@ class StoredProgram:
             # host callbacks (the native simulator), custom calls without a stability guarantee, effects, or
             # no flatbuffers: not exportable; a marker spares later processes the try (and its second trace)
             self._off.add(key)
-            try:
-                path.parent.mkdir(parents=True, exist_ok=True)
-                path.with_suffix(".unexportable").write_text(f"{type(err).__name__}: {err}"[:2000])
-            except OSError:
-                pass
+            if not isinstance(err, ImportError):  # a missing flatbuffers is this machine's, not the program's
+                try:
+                    path.parent.mkdir(parents=True, exist_ok=True)
+                    path.with_suffix(".unexportable").write_text(f"{type(err).__name__}: {err}"[:2000])
+                except OSError:
+                    pass
             return None
         try:
             path.parent.mkdir(parents=True, exist_ok=True)
