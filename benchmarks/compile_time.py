@@ -55,7 +55,8 @@ def main(argv=None):
     wall = time.time() - t0
     rows = {n: {"seconds": round(totals[n], 3), "events": counts[n], "largest_s": round(largest[n], 3)}
             for n in EVENTS.values()}
-    print(f"\nrun wall {wall:.1f} s (exit {rc}); MJX_HEXAPOD_EXPORT={os.environ.get('MJX_HEXAPOD_EXPORT', '1')}, "
+    export = os.environ.get("MJX_HEXAPOD_EXPORT", "1")
+    print(f"\nrun wall {wall:.1f} s (exit {rc}); MJX_HEXAPOD_EXPORT={export}, "
           f"cache {jax.config.jax_compilation_cache_dir}")
     for n, r in rows.items():
         print(f"  {n:16s} {r['seconds']:8.2f} s over {r['events']:5d} events (largest {r['largest_s']:.2f} s)")
@@ -64,7 +65,7 @@ def main(argv=None):
     if a.json:
         with open(a.json, "w") as f:
             json.dump({"command": "python benchmarks/compile_time.py " + " ".join(argv), "wall_s": round(wall, 3),
-                       "exit": rc, "export": os.environ.get("MJX_HEXAPOD_EXPORT", "1"),
+                       "exit": rc, "export": export,
                        "device": str(jax.devices()[0]), "timers": rows, "paid_s": round(paid, 3)}, f, indent=1)
     return rc
 

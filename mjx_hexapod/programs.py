@@ -38,20 +38,29 @@ VERSION = 1  # of the file layout below
 
 @functools.lru_cache(maxsize=1)
 def code_hash() -> str:
-    """sha256 of this package's source files (names and contents) and the simulator's versions."""
-    from importlib import metadata
+    """sha256 of this package's source files (names and contents) and the versions a run records
+    (:func:`mjx_hexapod.store.versions`: jax, jaxlib, mujoco, mujoco-mjx, ...)."""
+    from mjx_hexapod.store import versions
 
     h = hashlib.sha256()
     root = Path(__file__).parent
     for p in sorted(root.rglob("*.py")):
         h.update(str(p.relative_to(root)).encode())
         h.update(p.read_bytes())
-    for dist in ("jax", "jaxlib", "mujoco", "mujoco-mjx"):
-        try:
-            h.update(f"{dist}={metadata.version(dist)}".encode())
-        except metadata.PackageNotFoundError:
-            h.update(f"{dist}=none".encode())
+    h.update(repr(sorted(versions().items())).encode())
     return h.hexdigest()
+
+
+def _keep(path: Path, data: bytes) -> None:
+    """Write ``data`` to ``path`` atomically (a reader sees the old file or the whole new one); a read-only
+    or full cache folder keeps nothing, and the run goes on."""
+    try:
+        path.parent.mkdir(parents=True, exist_ok=True)
+        tmp = path.with_suffix(f".tmp{os.getpid()}")
+        tmp.write_bytes(data)
+        os.replace(tmp, path)
+    except OSError:
+        pass
 
 
 def folder() -> Path | None:
@@ -86,7 +95,7 @@ class StoredProgram:
     """
 
     def __init__(self, fn, name: str, static=None, donate_argnums: tuple = (), when=None):
-        self.fn, self.name, self.static, self.when = fn, name, static, when
+        self.fn, self.name, self.when = fn, name, when
         self.donate_argnums = tuple(donate_argnums)
         self._jit = jax.jit(fn, donate_argnums=self.donate_argnums)
         self._static_bytes = pickle.dumps(static)
@@ -97,10 +106,6 @@ class StoredProgram:
     def _cache_size(self) -> int:
         """Compiled executables behind this program (``jax.jit``'s count, over every path)."""
         return self._jit._cache_size() + sum(call._cache_size() for call, _ in self._calls.values())
-
-    def lower(self, *args):
-        """The plain jitted function's ``lower`` (for inspection; not stored)."""
-        return self._jit.lower(*args)
 
     def key(self, treedef, leaves) -> str:
         h = hashlib.sha256()
@@ -114,30 +119,32 @@ class StoredProgram:
         return h.hexdigest()[:40]
 
     def __call__(self, *args):
-        where = folder()
         leaves, treedef = jax.tree.flatten(args)
-        if where is None or (self.when is not None and not self.when(*args)) or not _one_device(leaves):
+        entry = self._stored(args, leaves, treedef)
+        if entry is None:
             self.stats["jitted"] += 1
             return self._jit(*args)
+        call, out_tree = entry
+        return jax.tree.unflatten(out_tree, call(*leaves))
+
+    def _stored(self, args, leaves, treedef):
+        """``(jitted call, output tree)`` of the stored program for these arguments, or None for ``jax.jit``."""
+        where = folder()
+        if where is None or (self.when is not None and not self.when(*args)) or not _one_device(leaves):
+            return None
         try:
             key = self.key(treedef, leaves)
         except (pickle.PicklingError, TypeError, AttributeError):  # static data that cannot be pickled
-            self.stats["jitted"] += 1
-            return self._jit(*args)
-        if key not in self._calls and (where / f"{key}.unexportable").exists():
-            self._off.add(key)  # an earlier process found it cannot be exported: do not trace it twice again
-        if key in self._off:
-            self.stats["jitted"] += 1
-            return self._jit(*args)
-        if key not in self._calls:
+            return None
+        if key not in self._calls and key not in self._off:
             path = where / f"{key}.pkl"
-            entry = self._load(path, treedef) or self._export(path, treedef, leaves, key)
-            if entry is None:
-                self.stats["jitted"] += 1
-                return self._jit(*args)
-            self._calls[key] = entry
-        call, out_tree = self._calls[key]
-        return jax.tree.unflatten(out_tree, call(*leaves))
+            if path.with_suffix(".unexportable").exists():
+                self._off.add(key)  # an earlier process found it cannot be exported: do not trace it twice again
+            else:
+                entry = self._load(path, treedef) or self._export(path, treedef, leaves, key)
+                if entry is not None:
+                    self._calls[key] = entry
+        return self._calls.get(key)
 
     def _donated_leaves(self, treedef) -> tuple:
         """Leaf indices of the donated arguments (the flattened arguments are one tuple)."""
@@ -177,19 +184,8 @@ class StoredProgram:
             # no flatbuffers: not exportable; a marker spares later processes the try (and its second trace)
             self._off.add(key)
             if not isinstance(err, ImportError):  # a missing flatbuffers is this machine's, not the program's
-                try:
-                    path.parent.mkdir(parents=True, exist_ok=True)
-                    path.with_suffix(".unexportable").write_text(f"{type(err).__name__}: {err}"[:2000])
-                except OSError:
-                    pass
+                _keep(path.with_suffix(".unexportable"), f"{type(err).__name__}: {err}"[:2000].encode())
             return None
-        try:
-            path.parent.mkdir(parents=True, exist_ok=True)
-            tmp = path.with_suffix(f".tmp{os.getpid()}")
-            with open(tmp, "wb") as f:
-                pickle.dump((bytes(blob), out_tree[0]), f)
-            os.replace(tmp, path)  # atomic: a reader sees the old file or the whole new one
-        except OSError:  # a read-only or full cache folder: run it, keep nothing
-            pass
+        _keep(path, pickle.dumps((bytes(blob), out_tree[0])))
         self.stats["exported"] += 1
         return self._wrap(exported, out_tree[0], treedef)
