@@ -33,6 +33,7 @@ fitness, and rendered from exactly those states.
 
 from __future__ import annotations
 
+import contextlib
 import dataclasses
 import time
 from typing import NamedTuple
@@ -49,6 +50,19 @@ from mjx_hexapod.task import HexapodTask
 
 FIDELITY_ITERATIONS = 50
 CHECKS = ("other_backend", "converged", "fresh_starts", "unseen_terrains")
+
+
+@contextlib.contextmanager
+def _timed(experiment, name: str):
+    """Adds the wall seconds of the block to ``experiment.timings[name]`` (where the experiment keeps timings):
+    the report's stages, each summed over its groups, so a run's ``results.json`` says where they went."""
+    t0 = time.time()
+    try:
+        yield
+    finally:
+        timings = getattr(experiment, "timings", None)
+        if timings is not None:
+            timings[name] = round(timings.get(name, 0.0) + time.time() - t0, 3)
 
 
 def converged_config(config: Config) -> Config:
@@ -166,14 +180,15 @@ def fidelity_checks(groups: dict, experiment, key, other_backend: str | None = N
         for check, task in (("same_starts", experiment.task(task_name)),
                             ("other_backend", experiment.task(task_name, backend=other)),
                             ("converged", experiment.task(task_name, backend="native", config=conv_cfg))):
-            if check == "same_starts" and task.backend == "mjx":
-                # the run's own MJX program of the population's shape: no compilation for a new number of
-                # gaits. Its one copy runs with key fold_in(k_same, 0); the starts depend on the key only
-                # (every gait of a call shares them), so the other checks use that key and see the same starts
-                fit = jax.tree.map(lambda x: x[:, 0], packed(task, gaits, 1, k_same))
-            else:
-                fit = task.evaluate(gaits, jax.random.fold_in(k_same, 0))
-            total = np.asarray(fit.total)
+            with _timed(experiment, f"fidelity_{check}_s"):
+                if check == "same_starts" and task.backend == "mjx":
+                    # the run's own MJX program of the population's shape: no compilation for a new number of
+                    # gaits. Its one copy runs with key fold_in(k_same, 0); the starts depend on the key only
+                    # (every gait of a call shares them), so the other checks use that key and see the same starts
+                    fit = jax.tree.map(lambda x: x[:, 0], packed(task, gaits, 1, k_same))
+                else:
+                    fit = task.evaluate(gaits, jax.random.fold_in(k_same, 0))
+                total = np.asarray(fit.total)
             res[check] = {**_summary(ga, total, np.asarray(fit.failures), len(ga) * cfg.fitness.samples),
                           "causes": _causes(fit), "backend": task.backend}
             if base is None:
@@ -184,15 +199,17 @@ def fidelity_checks(groups: dict, experiment, key, other_backend: str | None = N
                                               "worst_drop": float(np.max(vs))},
                               timestep=task.config.control.timestep,
                               solver_iterations=task.config.control.solver_iterations)
-        fresh = packed(experiment.task(task_name), gaits, e.fidelity_starts, jax.random.fold_in(k, 2))
+        with _timed(experiment, "fidelity_fresh_starts_s"):
+            fresh = packed(experiment.task(task_name), gaits, e.fidelity_starts, jax.random.fold_in(k, 2))
         res["fresh_starts"] = {**_summary(ga, fresh.total.mean(1), fresh.failures.sum(1),
                                           fresh.total.size * cfg.fitness.samples, fresh.distance.mean(1), cfg),
                                "causes": _causes(fresh), "starts": e.fidelity_starts}
         if task_name == "target" and name in FINAL_GROUPS and e.generalisation_terrains > 0:
             rows = []
-            for j, ts in enumerate(terrain_seeds(cfg)):
-                rows.append(packed(experiment.task("target", terrain_seed=ts), gaits, e.fidelity_starts,
-                                   jax.random.fold_in(k, 10 + j)))
+            with _timed(experiment, "fidelity_unseen_terrains_s"):
+                for j, ts in enumerate(terrain_seeds(cfg)):
+                    rows.append(packed(experiment.task("target", terrain_seed=ts), gaits, e.fidelity_starts,
+                                       jax.random.fold_in(k, 10 + j)))
             total = np.stack([r.total.mean(1) for r in rows], 1)  # [G, terrains]
             fails = np.stack([r.failures.sum(1) for r in rows], 1)
             res["unseen_terrains"] = {
@@ -398,9 +415,8 @@ def evaluate_run(experiment) -> dict:
     groups = best_gaits(experiment)
     record = None
     if "target" in experiment.tasks and experiment.states.get("target") is not None and e.validation_starts > 0:
-        t0 = time.time()
-        validated, record = validate(experiment, validation_key(cfg))
-        experiment.timings["validation_s"] = round(time.time() - t0, 3)
+        with _timed(experiment, "validation_s"):
+            validated, record = validate(experiment, validation_key(cfg))
         groups.update(validated)
     out = {"best": {n: (t, jax.tree.map(np.asarray, g), np.asarray(f)) for n, (t, g, f) in groups.items()}}
     if record is not None:
@@ -410,7 +426,8 @@ def evaluate_run(experiment) -> dict:
     if e.fidelity:
         looked = dict(groups)
         if "features" in out:
-            initial, out["initial_check"] = initial_best(experiment)
+            with _timed(experiment, "initial_check_s"):
+                initial, out["initial_check"] = initial_best(experiment)
             looked.update(initial)
         out["fidelity"] = fidelity_checks(looked, experiment, jax.random.fold_in(key, 1))
     if "target" in experiment.tasks and e.generalisation_terrains > 0:

@@ -28,6 +28,11 @@ def test_fidelity_separates_start_luck_from_the_simulator(smoke_run):
         groups[name] = ("source" if name == "source" else "target", g, rec["ga_fitness"])
     fid = evaluation.fidelity_checks(groups, exp, jax.random.key(3), other_backend="native")
     assert set(fid) == {"source", "target_transfer", "target_scratch", "overall"}
+    # each check's wall time, summed over the groups, is kept beside the run's other timings
+    checks = ("same_starts", "other_backend", "converged", "fresh_starts", "unseen_terrains")
+    assert {f"fidelity_{c}_s" for c in checks} <= set(exp.timings)
+    assert all(exp.timings[f"fidelity_{c}_s"] > 0 for c in checks)
+    assert 0 < res["timings"]["validation_s"] <= res["timings"]["evaluation_s"]  # the smoke run's, fidelity off
     assert set(fid["source"]) == {"same_starts", "other_backend", "converged", "fresh_starts"}
     assert set(fid["target_scratch"]) == {"same_starts", "other_backend", "converged", "fresh_starts", "unseen_terrains"}
     for name, checks in fid.items():
