@@ -150,6 +150,17 @@ class PackedEvaluator:
 FINAL_GROUPS = ("source", "target_transfer", "target_scratch")  # the best gaits at the end of a run
 
 
+def _concat(gaits: list) -> Chromosome:
+    return jax.tree.map(lambda *xs: np.concatenate([np.asarray(x) for x in xs]), *gaits)
+
+
+def _split(fit: Fitness, sizes: list[int]) -> list[Fitness]:
+    """The per-group parts of a fitness over concatenated groups (first axis), in order."""
+    edges = np.cumsum([0, *sizes])
+    host = jax.tree.map(np.asarray, fit)
+    return [jax.tree.map(lambda x: x[a:b], host) for a, b in zip(edges[:-1], edges[1:])]
+
+
 def fidelity_checks(groups: dict, experiment, key, other_backend: str | None = None) -> dict:
     """The second look at every group of best gaits.
 
@@ -159,18 +170,25 @@ def fidelity_checks(groups: dict, experiment, key, other_backend: str | None = N
     the backend of the ``other_backend`` check (default: the one the run did not use). Only the final
     target gaits (:data:`FINAL_GROUPS`) go on the unseen terrains, and the ``"overall"`` summary covers the
     final gaits (all groups where there are none).
+
+    Every group of a task is simulated from the same starts (one key per task), so each check simulates
+    all groups of a task together, in one call, and splits the result: the numbers are those of one call
+    per group (a gait's starts depend on the key only), with fewer calls of the padded MJX program.
     """
     cfg = experiment.config
     e = cfg.experiment
     out: dict = {}
     other = other_backend or ("native" if experiment.backend == "mjx" else "mjx")
     conv_cfg = converged_config(cfg)
-    for name, (task_name, gaits, ga) in groups.items():
+    for task_name in dict.fromkeys(t for t, _, _ in groups.values()):
+        names = [n for n, (t, _, _) in groups.items() if t == task_name]
+        sizes = [int(np.asarray(groups[n][1].length).shape[0]) for n in names]
+        gaits = _concat([groups[n][1] for n in names])
+        gas = {n: np.asarray(groups[n][2], float) for n in names}
+        res = {n: {} for n in names}
         # one key per task: every group of a task is simulated from the same starts (common random numbers),
         # so transfer and scratch gaits compared seed by seed differ only by the gaits, as in the GA
         k = jax.random.fold_in(key, 0 if task_name == "source" else 1)
-        ga = np.asarray(ga, float)
-        res = {}
         # the run's own physics and the two other physics from the same new starts: the drop of the other
         # backend and of the converged solver against ``same_starts`` is what the simulator changes; the drop
         # of ``same_starts`` against the GA fitness is what the starts change (the GA kept lucky draws)
@@ -188,35 +206,46 @@ def fidelity_checks(groups: dict, experiment, key, other_backend: str | None = N
                     fit = jax.tree.map(lambda x: x[:, 0], packed(task, gaits, 1, k_same))
                 else:
                     fit = task.evaluate(gaits, jax.random.fold_in(k_same, 0))
-                total = np.asarray(fit.total)
-            res[check] = {**_summary(ga, total, np.asarray(fit.failures), len(ga) * cfg.fitness.samples),
-                          "causes": _causes(fit), "backend": task.backend}
+                parts = _split(fit, sizes)
+            totals = [np.asarray(f.total) for f in parts]
+            for n, f, total in zip(names, parts, totals):
+                res[n][check] = {**_summary(gas[n], total, np.asarray(f.failures), len(gas[n]) * cfg.fitness.samples),
+                                 "causes": _causes(f), "backend": task.backend}
             if base is None:
-                base = total
+                base = totals
                 continue
-            vs = relative_drop(base, total)
-            res[check].update(vs_same_starts={"drop": [float(x) for x in vs], "median_drop": float(np.median(vs)),
-                                              "worst_drop": float(np.max(vs))},
-                              timestep=task.config.control.timestep,
-                              solver_iterations=task.config.control.solver_iterations)
+            for n, b, total in zip(names, base, totals):
+                vs = relative_drop(b, total)
+                res[n][check].update(vs_same_starts={"drop": [float(x) for x in vs],
+                                                     "median_drop": float(np.median(vs)),
+                                                     "worst_drop": float(np.max(vs))},
+                                     timestep=task.config.control.timestep,
+                                     solver_iterations=task.config.control.solver_iterations)
         with _timed(experiment, "fidelity_fresh_starts_s"):
-            fresh = packed(experiment.task(task_name), gaits, e.fidelity_starts, jax.random.fold_in(k, 2))
-        res["fresh_starts"] = {**_summary(ga, fresh.total.mean(1), fresh.failures.sum(1),
-                                          fresh.total.size * cfg.fitness.samples, fresh.distance.mean(1), cfg),
-                               "causes": _causes(fresh), "starts": e.fidelity_starts}
-        if task_name == "target" and name in FINAL_GROUPS and e.generalisation_terrains > 0:
+            fresh_all = packed(experiment.task(task_name), gaits, e.fidelity_starts, jax.random.fold_in(k, 2))
+        for n, fresh in zip(names, _split(fresh_all, sizes)):
+            res[n]["fresh_starts"] = {**_summary(gas[n], fresh.total.mean(1), fresh.failures.sum(1),
+                                                 fresh.total.size * cfg.fitness.samples, fresh.distance.mean(1),
+                                                 cfg),
+                                      "causes": _causes(fresh), "starts": e.fidelity_starts}
+        final = [i for i, n in enumerate(names) if n in FINAL_GROUPS]
+        if task_name == "target" and final and e.generalisation_terrains > 0:
+            unseen = _concat([groups[names[i]][1] for i in final])
             rows = []
             with _timed(experiment, "fidelity_unseen_terrains_s"):
                 for j, ts in enumerate(terrain_seeds(cfg)):
-                    rows.append(packed(experiment.task("target", terrain_seed=ts), gaits, e.fidelity_starts,
-                                       jax.random.fold_in(k, 10 + j)))
-            total = np.stack([r.total.mean(1) for r in rows], 1)  # [G, terrains]
-            fails = np.stack([r.failures.sum(1) for r in rows], 1)
-            res["unseen_terrains"] = {
-                **_summary(ga, total.mean(1), fails.sum(1), total.size * e.fidelity_starts * cfg.fitness.samples),
-                "per_terrain": total.tolist(), "terrain_seeds": terrain_seeds(cfg),
-                "causes": {c: int(sum(np.sum(getattr(r, c)) for r in rows)) for c in CAUSES}}
-        out[name] = res
+                    rows.append(_split(packed(experiment.task("target", terrain_seed=ts), unseen, e.fidelity_starts,
+                                              jax.random.fold_in(k, 10 + j)), [sizes[i] for i in final]))
+            for m, i in enumerate(final):
+                n, per = names[i], [r[m] for r in rows]  # this group on every unseen terrain
+                total = np.stack([r.total.mean(1) for r in per], 1)  # [G, terrains]
+                fails = np.stack([r.failures.sum(1) for r in per], 1)
+                res[n]["unseen_terrains"] = {
+                    **_summary(gas[n], total.mean(1), fails.sum(1), total.size * e.fidelity_starts * cfg.fitness.samples),
+                    "per_terrain": total.tolist(), "terrain_seeds": terrain_seeds(cfg),
+                    "causes": {c: int(sum(np.sum(getattr(r, c)) for r in per)) for c in CAUSES}}
+        out.update(res)
+    out = {n: out[n] for n in groups}  # the groups' order
     final = [n for n in out if n in FINAL_GROUPS] or list(out)
     drops = np.concatenate([np.asarray(out[n][c]["drop"]) for n in final for c in ("other_backend", "converged")])
     fails = sum(out[n][c]["failed_gaits"] for n in final for c in ("other_backend", "converged"))

@@ -53,6 +53,33 @@ def test_fidelity_separates_start_luck_from_the_simulator(smoke_run):
     assert "same_starts median" in text and "converged median" in text and "[+0.0% / +0.0%]" in text
 
 
+def test_the_groups_of_a_task_checked_together_get_the_numbers_of_one_check_per_group(smoke_run):
+    """``fidelity_checks`` simulates all groups of a task in one call per check (fewer calls of the padded
+    MJX program); since a gait's starts depend on the task's key only, every group's record must equal the one
+    it gets checked alone, on every check, the unseen terrains included."""
+    out = smoke_run[0]
+    res = json.loads((out / "results.json").read_text())
+    store = RunStore.open(out)
+    store.config = override(store.config, {"experiment.fidelity_starts": 1})
+    exp = pipeline.Experiment(store, "native", progress=False)
+    groups = {}
+    for name, rec in res["best_gaits"].items():
+        g = Chromosome(jnp.asarray(rec["postures"], jnp.float32), jnp.asarray(rec["length"], jnp.int32))
+        groups[name] = ("source" if name == "source" else "target", g, rec["ga_fitness"])
+    # a third target group of other gaits: the scratch gaits in reverse order (not a final group)
+    t, g, f = groups["target_scratch"]
+    groups["reversed"] = (t, jax.tree.map(lambda x: x[::-1], g), f[::-1])
+    together = evaluation.fidelity_checks(groups, exp, jax.random.key(8), other_backend="native")
+    assert list(together) == [*groups, "overall"]
+    assert "unseen_terrains" in together["target_transfer"] and "unseen_terrains" not in together["reversed"]
+    for name in groups:
+        alone = evaluation.fidelity_checks({name: groups[name]}, exp, jax.random.key(8), other_backend="native")
+        assert together[name] == alone[name], name
+    # the reversed group is the scratch group in reverse: same gaits, same starts, same numbers
+    for c in ("same_starts", "converged", "fresh_starts"):
+        assert together["reversed"][c]["re"] == together["target_scratch"][c]["re"][::-1]
+
+
 def test_the_jumpstart_gaits_are_rebuilt_exactly_and_get_the_same_second_look(smoke_run):
     """The initial populations rebuilt from the stored features and the run's keys, evaluated again on the
     run's backend, reproduce the recorded generation-0 best of every target run bit for bit; their best gaits
