@@ -70,14 +70,16 @@ def main():
         if "target" not in res or store.config.experiment.validation_starts < 1:
             p.error("--validate: the run has no target task, or --validation-starts is 0")
         exp.load_final()
-        validated, validation = evaluation.validate(exp, evaluation.validation_key(exp.config))
+        with evaluation.timed(exp, "validation_s"):
+            validated, validation = evaluation.validate(exp, evaluation.validation_key(exp.config))
         if a.groups in ("final", "all"):
             groups.update(validated)
     initial_check = None
     if a.groups in ("initial", "all") and "target" in res:
         features = run_features(res, exp)
         recorded = [row[0] for row in res["target"]["transfer"]["best"] + res["target"]["scratch"]["best"]]
-        initial, initial_check = evaluation.initial_best(exp, features, recorded)  # GA fitness: the record
+        with evaluation.timed(exp, "initial_check_s"):
+            initial, initial_check = evaluation.initial_best(exp, features, recorded)  # GA fitness: the record
         groups.update(initial)
     if not groups:
         p.error(f"--groups {a.groups}: {a.run_dir} has no such gaits")
@@ -93,6 +95,8 @@ def main():
           f"worst {o['worst_drop']:+.1%}, gaits with a failed rollout: {o['failed_gaits']}")
     print(f"of which the simulator (against the run's own physics from the same starts): median "
           f"{o['simulator_median_drop']:+.1%}, worst {o['simulator_worst_drop']:+.1%}")
+    look["timings"] = {k: v for k, v in exp.timings.items() if k.endswith("_s")}
+    print("seconds: " + ", ".join(f"{k[:-2]} {v:.1f}" for k, v in look["timings"].items()))
     if a.json:
         a.json.write_text(json.dumps(look, indent=1))
     return 0

@@ -53,7 +53,7 @@ CHECKS = ("other_backend", "converged", "fresh_starts", "unseen_terrains")
 
 
 @contextlib.contextmanager
-def _timed(experiment, name: str):
+def timed(experiment, name: str):
     """Adds the wall seconds of the block to ``experiment.timings[name]`` (where the experiment keeps timings):
     the report's stages, each summed over its groups, so a run's ``results.json`` says where they went."""
     t0 = time.time()
@@ -198,7 +198,7 @@ def fidelity_checks(groups: dict, experiment, key, other_backend: str | None = N
         for check, task in (("same_starts", experiment.task(task_name)),
                             ("other_backend", experiment.task(task_name, backend=other)),
                             ("converged", experiment.task(task_name, backend="native", config=conv_cfg))):
-            with _timed(experiment, f"fidelity_{check}_s"):
+            with timed(experiment, f"fidelity_{check}_s"):
                 if check == "same_starts" and task.backend == "mjx":
                     # the run's own MJX program of the population's shape: no compilation for a new number of
                     # gaits. Its one copy runs with key fold_in(k_same, 0); the starts depend on the key only
@@ -221,7 +221,7 @@ def fidelity_checks(groups: dict, experiment, key, other_backend: str | None = N
                                                      "worst_drop": float(np.max(vs))},
                                      timestep=task.config.control.timestep,
                                      solver_iterations=task.config.control.solver_iterations)
-        with _timed(experiment, "fidelity_fresh_starts_s"):
+        with timed(experiment, "fidelity_fresh_starts_s"):
             fresh_all = packed(experiment.task(task_name), gaits, e.fidelity_starts, jax.random.fold_in(k, 2))
         for n, fresh in zip(names, _split(fresh_all, sizes)):
             res[n]["fresh_starts"] = {**_summary(gas[n], fresh.total.mean(1), fresh.failures.sum(1),
@@ -232,7 +232,7 @@ def fidelity_checks(groups: dict, experiment, key, other_backend: str | None = N
         if task_name == "target" and final and e.generalisation_terrains > 0:
             unseen = _concat([groups[names[i]][1] for i in final])
             rows = []
-            with _timed(experiment, "fidelity_unseen_terrains_s"):
+            with timed(experiment, "fidelity_unseen_terrains_s"):
                 for j, ts in enumerate(terrain_seeds(cfg)):
                     rows.append(_split(packed(experiment.task("target", terrain_seed=ts), unseen, e.fidelity_starts,
                                               jax.random.fold_in(k, 10 + j)), [sizes[i] for i in final]))
@@ -444,7 +444,7 @@ def evaluate_run(experiment) -> dict:
     groups = best_gaits(experiment)
     record = None
     if "target" in experiment.tasks and experiment.states.get("target") is not None and e.validation_starts > 0:
-        with _timed(experiment, "validation_s"):
+        with timed(experiment, "validation_s"):
             validated, record = validate(experiment, validation_key(cfg))
         groups.update(validated)
     out = {"best": {n: (t, jax.tree.map(np.asarray, g), np.asarray(f)) for n, (t, g, f) in groups.items()}}
@@ -455,7 +455,7 @@ def evaluate_run(experiment) -> dict:
     if e.fidelity:
         looked = dict(groups)
         if "features" in out:
-            with _timed(experiment, "initial_check_s"):
+            with timed(experiment, "initial_check_s"):
                 initial, out["initial_check"] = initial_best(experiment)
             looked.update(initial)
         out["fidelity"] = fidelity_checks(looked, experiment, jax.random.fold_in(key, 1))
