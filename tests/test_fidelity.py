@@ -351,3 +351,30 @@ def test_fall_rate_compares_runs_gait_by_gait_with_the_exact_test(tmp_path, monk
     assert fr.main() == 0
     out = capsys.readouterr().out
     assert "b against a" in out and "fall rate 37.50% -> 2.50% (p 0.062)" in out, out
+
+
+def test_fidelity_benchmark_looks_at_a_run_folder_and_keeps_its_stage_timings(smoke_run, tmp_path, monkeypatch,
+                                                                            capsys):
+    """``benchmarks/fidelity.py RUN --json F``: the post-hoc look of every later section of the docs. Its JSON
+    holds each group's checks (the final gaits scored by their reported fitness), the jumpstart's check, and
+    the seconds of each stage; it prints the summary table and those seconds."""
+    out = smoke_run[0]
+    res = json.loads((out / "results.json").read_text())
+    before = sorted(p.name for p in out.iterdir())
+    path = tmp_path / "look.json"
+    monkeypatch.setattr(sys, "argv", ["fidelity.py", str(out), "--backend", "native", "--starts", "1",
+                                      "--json", str(path)])
+    assert _benchmark("fidelity").main() == 0
+    look = json.loads(path.read_text())
+    assert sorted(p.name for p in out.iterdir()) == before  # the run folder is read, never written
+    fid = look["fidelity"]
+    assert set(fid) == {"source", "target_transfer", "target_scratch", "initial_transfer", "initial_scratch",
+                        "overall"}
+    for name in ("target_transfer", "target_scratch"):
+        assert fid[name]["fresh_starts"]["ga"] == res["best_gaits"][name]["fitness"]  # the validated score
+    assert look["initial_check"]["same_best"]  # generation 0 rebuilt exactly on the run's own backend
+    stages = ("initial_check", "fidelity_same_starts", "fidelity_other_backend", "fidelity_converged",
+              "fidelity_fresh_starts", "fidelity_unseen_terrains")
+    assert set(look["timings"]) == {f"{s}_s" for s in stages} and all(v > 0 for v in look["timings"].values())
+    printed = capsys.readouterr().out
+    assert "same_starts median" in printed and printed.rstrip().splitlines()[-1].startswith("seconds: initial_check")
