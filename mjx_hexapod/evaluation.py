@@ -465,8 +465,7 @@ def evaluate_run(experiment) -> dict:
             out["generalisation"] = {n: np.asarray(fid[n]["unseen_terrains"]["per_terrain"])
                                      for n in ("target_transfer", "target_scratch")}
         else:
-            both = jax.tree.map(lambda a, b: jnp.concatenate([a, b]), groups["target_transfer"][1],
-                                groups["target_scratch"][1])
+            both = _concat([groups["target_transfer"][1], groups["target_scratch"][1]])
             g = generalisation(experiment, both, jax.random.fold_in(key, 2))
             out["generalisation"] = {"target_transfer": g[:e.seeds], "target_scratch": g[e.seeds:]}
     if e.video:

@@ -16,16 +16,21 @@ from mjx_hexapod.store import RunStore
 from mjx_hexapod.task import HexapodTask
 
 
-def test_fidelity_separates_start_luck_from_the_simulator(smoke_run):
-    out = smoke_run[0]
+def _best_groups(out, fidelity_starts: int):
+    """``(results.json, native Experiment with fidelity_starts, {name: (task, best gaits, GA fitness)})``."""
     res = json.loads((out / "results.json").read_text())
     store = RunStore.open(out)
-    store.config = override(store.config, {"experiment.fidelity_starts": 2})
+    store.config = override(store.config, {"experiment.fidelity_starts": fidelity_starts})
     exp = pipeline.Experiment(store, "native", progress=False)
     groups = {}
     for name, rec in res["best_gaits"].items():
         g = Chromosome(jnp.asarray(rec["postures"], jnp.float32), jnp.asarray(rec["length"], jnp.int32))
         groups[name] = ("source" if name == "source" else "target", g, rec["ga_fitness"])
+    return res, exp, groups
+
+
+def test_fidelity_separates_start_luck_from_the_simulator(smoke_run):
+    res, exp, groups = _best_groups(smoke_run[0], 2)
     fid = evaluation.fidelity_checks(groups, exp, jax.random.key(3), other_backend="native")
     assert set(fid) == {"source", "target_transfer", "target_scratch", "overall"}
     # each check's wall time, summed over the groups, is kept beside the run's other timings
@@ -57,15 +62,7 @@ def test_the_groups_of_a_task_checked_together_get_the_numbers_of_one_check_per_
     """``fidelity_checks`` simulates all groups of a task in one call per check (fewer calls of the padded
     MJX program); since a gait's starts depend on the task's key only, every group's record must equal the one
     it gets checked alone, on every check, the unseen terrains included."""
-    out = smoke_run[0]
-    res = json.loads((out / "results.json").read_text())
-    store = RunStore.open(out)
-    store.config = override(store.config, {"experiment.fidelity_starts": 1})
-    exp = pipeline.Experiment(store, "native", progress=False)
-    groups = {}
-    for name, rec in res["best_gaits"].items():
-        g = Chromosome(jnp.asarray(rec["postures"], jnp.float32), jnp.asarray(rec["length"], jnp.int32))
-        groups[name] = ("source" if name == "source" else "target", g, rec["ga_fitness"])
+    _, exp, groups = _best_groups(smoke_run[0], 1)
     # a third target group of other gaits: the scratch gaits in reverse order (not a final group)
     t, g, f = groups["target_scratch"]
     groups["reversed"] = (t, jax.tree.map(lambda x: x[::-1], g), f[::-1])
