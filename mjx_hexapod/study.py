@@ -559,7 +559,7 @@ def baselines_section(folder, figures_dir: Path | None = None) -> str:
     res = json.loads((folder / ("baselines.json" if done else "baselines.partial.json")).read_text())
     cfg = res.get("config", {})
     e = cfg.get("experiment", {})
-    lines = ["## Baselines at equal evaluations", "",
+    lines = [f"## Baselines at equal evaluations ({folder.name})", "",
              f"`{folder.name}`: MGG (variable-length chromosomes, no transfer) against evosax strategies over a "
              f"fixed {res['postures']}-posture genome, {res['runs']} runs ({e.get('seeds', '?')} seeds x "
              f"{e.get('source_trials', '?')} trials), {res['budget']} evaluations a run, the same task, fitness "

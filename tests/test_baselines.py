@@ -100,7 +100,10 @@ def test_script_runs_mgg_and_evosax_at_equal_evaluations(tmp_path):
     joined = json.loads((tmp_path / "joined" / "baselines.json").read_text())
     assert list(joined["tasks"]) == ["source", "target"] and joined["merged_from"] == [str(src), str(tgt)]
     assert "| target | CMA_ES |" in (tmp_path / "joined" / "baselines.md").read_text()
-    assert "Joined from 2 calls" in study.baselines_section(tmp_path / "joined")
+    joined_section = study.baselines_section(tmp_path / "joined")
+    # each comparison's section names its folder, so two in one report have headings of their own
+    assert joined_section.startswith("## Baselines at equal evaluations (joined)\n")
+    assert "Joined from 2 calls" in joined_section
     (tmp_path / "joined" / "baselines.png").unlink()  # kept without its figure: drawn again from the curves
     assert "baselines_joined.png" in study.baselines_section(tmp_path / "joined", tmp_path / "img2")
     assert (tmp_path / "img2" / "baselines_joined.png").stat().st_size > 10_000
