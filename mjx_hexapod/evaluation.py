@@ -44,7 +44,7 @@ import numpy as np
 
 from mjx_hexapod.config import Config, override
 from mjx_hexapod.fitness import CAUSES, Fitness
-from mjx_hexapod.genome import Chromosome
+from mjx_hexapod.genome import Chromosome, concatenate
 from mjx_hexapod.programs import StoredProgram
 from mjx_hexapod.task import HexapodTask
 
@@ -150,10 +150,6 @@ class PackedEvaluator:
 FINAL_GROUPS = ("source", "target_transfer", "target_scratch")  # the best gaits at the end of a run
 
 
-def _concat(gaits: list) -> Chromosome:
-    return jax.tree.map(lambda *xs: np.concatenate([np.asarray(x) for x in xs]), *gaits)
-
-
 def _split(fit: Fitness, sizes: list[int]) -> list[Fitness]:
     """The per-group parts of a fitness over concatenated groups (first axis), in order."""
     edges = np.cumsum([0, *sizes])
@@ -183,7 +179,7 @@ def fidelity_checks(groups: dict, experiment, key, other_backend: str | None = N
     for task_name in dict.fromkeys(t for t, _, _ in groups.values()):
         names = [n for n, (t, _, _) in groups.items() if t == task_name]
         sizes = [int(np.asarray(groups[n][1].length).shape[0]) for n in names]
-        gaits = _concat([groups[n][1] for n in names])
+        gaits = concatenate([groups[n][1] for n in names])
         gas = {n: np.asarray(groups[n][2], float) for n in names}
         res = {n: {} for n in names}
         # one key per task: every group of a task is simulated from the same starts (common random numbers),
@@ -206,10 +202,10 @@ def fidelity_checks(groups: dict, experiment, key, other_backend: str | None = N
                     fit = jax.tree.map(lambda x: x[:, 0], packed(task, gaits, 1, k_same))
                 else:
                     fit = task.evaluate(gaits, jax.random.fold_in(k_same, 0))
-                parts = _split(fit, sizes)
-            totals = [np.asarray(f.total) for f in parts]
+                parts = _split(fit, sizes)  # host arrays
+            totals = [f.total for f in parts]
             for n, f, total in zip(names, parts, totals):
-                res[n][check] = {**_summary(gas[n], total, np.asarray(f.failures), len(gas[n]) * cfg.fitness.samples),
+                res[n][check] = {**_summary(gas[n], total, f.failures, len(gas[n]) * cfg.fitness.samples),
                                  "causes": _causes(f), "backend": task.backend}
             if base is None:
                 base = totals
@@ -230,7 +226,7 @@ def fidelity_checks(groups: dict, experiment, key, other_backend: str | None = N
                                       "causes": _causes(fresh), "starts": e.fidelity_starts}
         final = [i for i, n in enumerate(names) if n in FINAL_GROUPS]
         if task_name == "target" and final and e.generalisation_terrains > 0:
-            unseen = _concat([groups[names[i]][1] for i in final])
+            unseen = concatenate([groups[names[i]][1] for i in final])
             rows = []
             with timed(experiment, "fidelity_unseen_terrains_s"):
                 for j, ts in enumerate(terrain_seeds(cfg)):
@@ -465,7 +461,7 @@ def evaluate_run(experiment) -> dict:
             out["generalisation"] = {n: np.asarray(fid[n]["unseen_terrains"]["per_terrain"])
                                      for n in ("target_transfer", "target_scratch")}
         else:
-            both = _concat([groups["target_transfer"][1], groups["target_scratch"][1]])
+            both = concatenate([groups["target_transfer"][1], groups["target_scratch"][1]])
             g = generalisation(experiment, both, jax.random.fold_in(key, 2))
             out["generalisation"] = {"target_transfer": g[:e.seeds], "target_scratch": g[e.seeds:]}
     if e.video:
