@@ -122,6 +122,7 @@ from mjx_hexapod.task import HexapodTask
 
 pipeline.enable_compilation_cache()
 cfg = override(mh.DEFAULT, {"control.episode_time": 0.3, "control.settle_time": 0.1, "fitness.samples": 1})
+first_process = os.environ["STORED_PROCESS"] == "first"
 traced = []
 
 def evaluate(task, pop, key):
@@ -130,13 +131,14 @@ def evaluate(task, pop, key):
 
 pop = genome.stack([mh.tripod_gait(cfg), mh.tripod_gait(cfg, swing_deg=30.0)])
 key = jax.random.key(3)
-prog = StoredProgram(evaluate, "test_evaluate", static=cfg, when=lambda task, *a: task.backend == "mjx")
-got = np.asarray(prog(HexapodTask("rough", 0, cfg, "mjx"), pop, key))
+mjx_only = lambda task, *a: task.backend == "mjx"
+rough = lambda seed: HexapodTask("rough", seed, cfg, "mjx")
+prog = StoredProgram(evaluate, "test_evaluate", static=cfg, when=mjx_only)
+got = np.asarray(prog(rough(0), pop, key))
 # another terrain seed is the same program (the blocks are arguments, not constants): no second export
-other = np.asarray(prog(HexapodTask("rough", 5, cfg, "mjx"), pop, key))
+other = np.asarray(prog(rough(5), pop, key))
 n_traced = len(traced)
-ref = np.asarray(jax.jit(evaluate)(HexapodTask("rough", 0, cfg, "mjx"), pop, key))
-native = StoredProgram(evaluate, "test_evaluate", static=cfg, when=lambda task, *a: task.backend == "mjx")
+native = StoredProgram(evaluate, "test_evaluate", static=cfg, when=mjx_only)
 native(HexapodTask("flat", 0, cfg, "native"), pop, key)
 host_traces = []
 
@@ -146,27 +148,43 @@ def host(x):  # a host callback cannot be exported: marked once, then jitted wit
 
 callback = StoredProgram(host, "test_callback")
 doubled = np.asarray(callback(jnp.arange(3.0))).tolist()
-print("RESULT " + json.dumps(dict(got=got.tolist(), other=other.tolist(), ref=ref.tolist(), traced=n_traced,
-                                   stats=prog.stats, native=native.stats, callback=callback.stats,
-                                   doubled=doubled, host_traces=len(host_traces),
-                                   files=sorted(os.listdir(programs.folder())))))
+result = dict(got=got.tolist(), other=other.tolist(), traced=n_traced, stats=prog.stats, native=native.stats,
+              callback=callback.stats, doubled=doubled, host_traces=len(host_traces),
+              files=sorted(os.listdir(programs.folder())))
+if first_process:  # the reference: plain jax.jit
+    result["ref"] = np.asarray(jax.jit(evaluate)(rough(0), pop, key)).tolist()
+else:
+    # MJX_HEXAPOD_EXPORT=0 (read at each call) turns the store off: plain jax.jit, nothing written
+    os.environ["MJX_HEXAPOD_EXPORT"] = "0"
+    off = StoredProgram(evaluate, "test_evaluate", static=cfg, when=mjx_only)
+    result["off"] = dict(got=np.asarray(off(rough(0), pop, key)).tolist(), stats=off.stats,
+                         folder=programs.folder())
+    # a corrupt file is exported again, not run
+    os.environ["MJX_HEXAPOD_EXPORT"] = "1"
+    stored = [f for f in os.listdir(programs.folder()) if f.endswith(".pkl")]
+    (programs.folder() / stored[0]).write_bytes(b"not a program")
+    again = StoredProgram(evaluate, "test_evaluate", static=cfg, when=mjx_only)
+    result["again"] = dict(got=np.asarray(again(rough(0), pop, key)).tolist(), stats=again.stats,
+                           files=sorted(os.listdir(programs.folder())))
+print("RESULT " + json.dumps(result))
 """
 
 
 def test_stored_programs_are_kept_between_processes_and_give_the_jitted_results(tmp_path):
     """An MJX evaluation exported by one process is read by the next, which does not trace it again and
     gets the same numbers bit for bit as ``jax.jit``; another terrain seed reuses the program; a native
-    task (host callbacks) goes through ``jax.jit``; ``MJX_HEXAPOD_EXPORT=0`` turns the store off."""
+    task (host callbacks) goes through ``jax.jit``; ``MJX_HEXAPOD_EXPORT=0`` turns the store off; a
+    corrupt file is exported again."""
     import json
 
     env = {"MJX_HEXAPOD_CACHE": str(tmp_path / "cache")}
 
-    def result(extra=None):
-        p = run_python(STORED, {**env, **(extra or {})})
+    def result(which):
+        p = run_python(STORED, {**env, "STORED_PROCESS": which})
         assert p.returncode == 0, p.stderr[-3000:]
         return json.loads(p.stdout.split("RESULT ", 1)[1])
 
-    first, second = result(), result()
+    first, second = result("first"), result("second")
     assert first["stats"] == {"exported": 1, "loaded": 0, "jitted": 0}, first["stats"]
     assert second["stats"] == {"exported": 0, "loaded": 1, "jitted": 0} and second["traced"] == 0, second
     programs = [f for f in first["files"] if f.endswith(".pkl")]
@@ -175,14 +193,13 @@ def test_stored_programs_are_kept_between_processes_and_give_the_jitted_results(
     assert first["host_traces"] == 2 and second["host_traces"] == 1  # tried once, by the first process only
     for r in (first, second):
         assert r["callback"] == {"exported": 0, "loaded": 0, "jitted": 1} and r["doubled"] == [0.0, 2.0, 4.0]
-    for r in (first, second):
-        assert r["got"] == r["ref"] and r["native"] == {"exported": 0, "loaded": 0, "jitted": 1}
+        assert r["native"] == {"exported": 0, "loaded": 0, "jitted": 1}
         assert r["other"] != r["got"]  # the other terrain was simulated, not the first one again
+    assert first["got"] == first["ref"]
     assert second["got"] == first["got"] and second["other"] == first["other"]
-    off = result({"MJX_HEXAPOD_EXPORT": "0"})
-    assert off["stats"] == {"exported": 0, "loaded": 0, "jitted": 2} and off["got"] == first["got"]
-    assert off["host_traces"] == 1
-    # a corrupt file is exported again, not run
-    (tmp_path / "cache" / "exported" / programs[0]).write_bytes(b"not a program")
-    again = result()
-    assert again["stats"]["exported"] == 1 and again["got"] == first["got"]
+    off = second["off"]
+    assert off["stats"] == {"exported": 0, "loaded": 0, "jitted": 1} and off["folder"] is None
+    assert off["got"] == first["ref"]
+    again = second["again"]
+    assert again["stats"] == {"exported": 1, "loaded": 0, "jitted": 0} and again["got"] == first["got"]
+    assert again["files"] == first["files"]  # the corrupt file was overwritten, nothing else added
