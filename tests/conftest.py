@@ -3,6 +3,20 @@
 
 import os
 
+
+def _one_core_per_worker():
+    """Under pytest-xdist (``-n 2``) each worker gets a core of its own, before XLA starts a thread: two
+    processes then never share a core, and each one's XLA pool runs on one core, where the jaxlib 0.10 MJX
+    rollouts always finished (``mjx_hexapod/_xla_guard.py``, item 2). Subprocesses a test starts inherit it."""
+    worker, count = os.environ.get("PYTEST_XDIST_WORKER", ""), int(os.environ.get("PYTEST_XDIST_WORKER_COUNT", "1"))
+    if not worker.startswith("gw") or count < 2 or not hasattr(os, "sched_setaffinity"):
+        return
+    cores = sorted(os.sched_getaffinity(0))
+    if len(cores) >= count:
+        os.sched_setaffinity(0, {cores[int(worker[2:]) % len(cores)]})
+
+
+_one_core_per_worker()
 os.environ.setdefault("MUJOCO_GL", "egl")
 os.environ.setdefault("PYOPENGL_PLATFORM", "egl")
 
