@@ -86,3 +86,23 @@ def test_with_async_dispatch_the_same_loop_hangs_on_one_core():
     except subprocess.TimeoutExpired:
         return
     pytest.fail(f"the loop finished with async dispatch on (no hang to guard against here): {out.stdout}")
+
+
+
+def test_under_xdist_every_thread_of_a_worker_runs_on_the_worker_s_core():
+    """``pytest -n 2`` (README): ``conftest._one_core_per_worker`` pins each worker to a core of its own before
+    XLA starts a thread, so every thread of the process, XLA's pools included, is on that one core."""
+    from conftest import PINNED_CORE
+
+    if PINNED_CORE is None:
+        pytest.skip("not run under pytest-xdist with a core for each worker")
+    import jax.numpy as jnp
+
+    float(jnp.sum(jnp.arange(1000.0)))  # XLA's CPU client and its threads exist by now
+    cores = set()
+    for tid in os.listdir("/proc/self/task"):
+        try:
+            cores |= os.sched_getaffinity(int(tid))
+        except OSError:  # a thread that ended meanwhile
+            pass
+    assert cores == {PINNED_CORE}, f"threads on cores {sorted(cores)}"
