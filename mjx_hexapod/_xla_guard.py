@@ -76,6 +76,16 @@ def apply() -> bool:
     return True
 
 
+def pin_threads(cores: set) -> None:
+    """Move every thread this process has now to ``cores`` (Linux); threads started later inherit their
+    starter's cores. A thread that ended meanwhile is skipped."""
+    for tid in os.listdir("/proc/self/task"):
+        try:
+            os.sched_setaffinity(int(tid), cores)
+        except OSError:
+            pass
+
+
 _SERIALISED = False
 
 
@@ -92,12 +102,7 @@ def serialise_cpu_pool() -> bool:
     cores = os.sched_getaffinity(0)
     if len(cores) < 2 or not os.path.isdir("/proc/self/task"):
         return False
-    one = {min(cores)}
-    for tid in os.listdir("/proc/self/task"):
-        try:
-            os.sched_setaffinity(int(tid), one)
-        except OSError:
-            pass
+    pin_threads({min(cores)})
     os.sched_setaffinity(0, cores)  # this (the calling) thread and the threads it starts later
     _SERIALISED = True
     return True

@@ -3,30 +3,6 @@
 
 import os
 
-
-def _one_core_per_worker():
-    """Under pytest-xdist (``-n 2``) each worker gets a core of its own, before XLA starts a thread: two
-    processes then never share a core, and each one's XLA pool runs on one core, where the jaxlib 0.10 MJX
-    rollouts always finished (``mjx_hexapod/_xla_guard.py``, item 2). Subprocesses a test starts inherit it.
-
-    Returns the core, or None where it does not pin (no xdist, one worker, fewer cores than workers)."""
-    worker, count = os.environ.get("PYTEST_XDIST_WORKER", ""), int(os.environ.get("PYTEST_XDIST_WORKER_COUNT", "1"))
-    if not worker.startswith("gw") or count < 2 or not hasattr(os, "sched_setaffinity"):
-        return None
-    cores = sorted(os.sched_getaffinity(0))
-    if len(cores) < count:
-        return None
-    core = cores[int(worker[2:]) % len(cores)]
-    threads = os.listdir("/proc/self/task") if os.path.isdir("/proc/self/task") else ["0"]
-    for tid in threads:  # this thread, and the ones xdist's worker started before this file was imported
-        try:
-            os.sched_setaffinity(int(tid), {core})
-        except OSError:
-            pass
-    return core
-
-
-PINNED_CORE = _one_core_per_worker()
 os.environ.setdefault("MUJOCO_GL", "egl")
 os.environ.setdefault("PYOPENGL_PLATFORM", "egl")
 
@@ -38,6 +14,26 @@ import pytest  # noqa: E402
 
 from mjx_hexapod import _xla_guard  # noqa: E402
 from mjx_hexapod.config import DEFAULT  # noqa: E402
+
+
+def _one_core_per_worker():
+    """Under pytest-xdist (``-n 2``) each worker gets a core of its own, before XLA starts a thread: two
+    processes then never share a core, and each one's XLA pool runs on one core, where the jaxlib 0.10 MJX
+    rollouts always finished (``mjx_hexapod/_xla_guard.py``, item 2). Subprocesses a test starts inherit it.
+
+    Returns the core, or None where it does not pin (no xdist, one worker, fewer cores than workers)."""
+    worker, count = os.environ.get("PYTEST_XDIST_WORKER", ""), int(os.environ.get("PYTEST_XDIST_WORKER_COUNT", "1"))
+    if not worker.startswith("gw") or count < 2 or not os.path.isdir("/proc/self/task"):
+        return None
+    cores = sorted(os.sched_getaffinity(0))
+    if len(cores) < count:
+        return None
+    core = cores[int(worker[2:]) % len(cores)]
+    _xla_guard.pin_threads({core})  # this thread, and the ones xdist's worker started before this file ran
+    return core
+
+
+PINNED_CORE = _one_core_per_worker()
 
 jax.config.update("jax_compilation_cache_dir", os.path.join(os.path.dirname(__file__), "..", ".jax_cache"))
 

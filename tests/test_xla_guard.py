@@ -88,7 +88,6 @@ def test_with_async_dispatch_the_same_loop_hangs_on_one_core():
     pytest.fail(f"the loop finished with async dispatch on (no hang to guard against here): {out.stdout}")
 
 
-
 def test_under_xdist_every_thread_of_a_worker_runs_on_the_worker_s_core():
     """``pytest -n 2`` (README): ``conftest._one_core_per_worker`` pins each worker to a core of its own before
     XLA starts a thread, so every thread of the process, XLA's pools included, is on that one core."""
