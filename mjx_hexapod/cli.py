@@ -170,6 +170,46 @@ def backend_note(requested: str, resolved: str) -> str | None:
     return None
 
 
+def add_process_options(p: argparse.ArgumentParser) -> None:
+    """``--coordinator-address``, ``--num-processes``, ``--process-id``: one run over several processes."""
+    g = p.add_argument_group("several processes (hosts): the same command on each, the runs split over "
+                             "every process's devices (mjx backend); process 0 writes the report")
+    g.add_argument("--coordinator-address", default=None, metavar="HOST:PORT",
+                   help="address of process 0, which every process reaches (jax.distributed.initialize)")
+    g.add_argument("--num-processes", type=int, default=1, metavar="N", help="processes in the run (default 1)")
+    g.add_argument("--process-id", type=int, default=0, metavar="K",
+                   help="this process, 0..N-1; process K > 0 writes its checkpoints to the folder "
+                        "--out (or --resume) with '-processK' added")
+
+
+def start_processes(args: argparse.Namespace, config: Config | None = None, tasks=("source", "target")):
+    """Join the distributed runtime where ``--num-processes`` > 1 (before any JAX work); the run folder of
+    this process (``None``: the default one, single process). A new run's ``config`` is checked first
+    (backend, runs split evenly), so a refused run never waits for the other processes. Raises
+    :class:`ConfigError` or :class:`RunFolderError` naming the option."""
+    n, k = args.num_processes, args.process_id
+    if n < 1:
+        raise ConfigError(f"--num-processes={n} is not allowed: at least 1")
+    if n == 1:
+        if k != 0 or args.coordinator_address:
+            raise ConfigError("--process-id and --coordinator-address need --num-processes 2 or more")
+        return None
+    if not 0 <= k < n:
+        raise ConfigError(f"--process-id={k} is not allowed with --num-processes={n}: 0..{n - 1}")
+    if not args.coordinator_address or ":" not in args.coordinator_address:
+        raise ConfigError(f"--coordinator-address={args.coordinator_address!r}: with --num-processes={n}, "
+                          "HOST:PORT of process 0 is needed")
+    folder = args.resume or args.out
+    if not folder:
+        raise ConfigError(f"--num-processes={n}: give --out (or --resume), the same on every process")
+    from mjx_hexapod import parallel, pipeline
+
+    if config is not None:
+        pipeline.check_processes(config, config.experiment.backend, tasks, n=n)
+    parallel.initialize(args.coordinator_address, n, k)
+    return Path(folder) if k == 0 else Path(f"{Path(folder)}-process{k}")
+
+
 def fail(message: str, status: int = 2):
     print(f"error: {message}", file=sys.stderr)
     sys.exit(status)
@@ -178,20 +218,23 @@ def fail(message: str, status: int = 2):
 def main(argv=None, description: str = "", tasks=("source", "target"), preset_default: str = "paper") -> int:
     """Entry point of experiments/transfer.py and experiments/source.py."""
     parser = build_parser(description, preset_default, tasks)
+    add_process_options(parser)
     args = parser.parse_args(argv)
     from mjx_hexapod import analysis, pipeline, store
 
     try:
+        config = None if args.resume else config_from_args(args)
+        folder = start_processes(args, config, tasks)
         if args.resume:
-            stored = store.RunStore.open(args.resume).config
+            resume = folder or args.resume
+            stored = store.RunStore.open(resume).config
             check_resume_options(args, stored)
-            exp = pipeline.Experiment.resume(args.resume, backend=args.backend,
+            exp = pipeline.Experiment.resume(resume, backend=args.backend,
                                              allow_version_change=args.allow_version_change,
                                              progress=not args.no_progress)
             requested = stored.experiment.backend
         else:
-            config = config_from_args(args)
-            out = Path(args.out) if args.out else pipeline.default_out()
+            out = folder or (Path(args.out) if args.out else pipeline.default_out())
             store.check_new_folder(out)
             exp = pipeline.Experiment.create(out, config, config.experiment.backend, progress=not args.no_progress,
                                              tasks=tasks)
@@ -207,6 +250,10 @@ def main(argv=None, description: str = "", tasks=("source", "target"), preset_de
     except pipeline.Interrupted as err:
         print(str(err), file=sys.stderr, flush=True)
         return 130
+    if res is None:  # a process other than 0: its runs are evolved; the checkpoints and the report are process 0's
+        print(f"process {args.process_id}: evolution done (its config and metrics in {exp.out}); the checkpoints "
+              "and the report are process 0's", flush=True)
+        return 0
     print(analysis.summary_table(res))
     if "target" not in exp.tasks:
         best = [b[-1] for b in res["source"]["trials_best"] for b in b]

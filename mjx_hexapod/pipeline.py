@@ -164,6 +164,43 @@ def _runs_concat(a, b):
     return jax.tree.map(lambda x, y: jnp.concatenate([jnp.asarray(x), jnp.asarray(y)], 0), a, b)
 
 
+def _checkpoint_from_primary(found, templates):
+    """Process 0's ``(step, tree)`` (or None) from :meth:`RunStore.restore_latest` in every process, the
+    tree shaped as the one of ``templates`` it was read with; ``found`` itself with one process."""
+    if jax.process_count() == 1:
+        return found
+    which = -1 if found is None else next(i for i, t in enumerate(templates)
+                                          if jax.tree.structure(t) == jax.tree.structure(found[1]))
+    step, which = (int(x) for x in parallel.from_primary(np.asarray([found[0] if found else -1, which])))
+    if which < 0:
+        return None
+    zeros = jax.tree.map(lambda t: np.zeros(t.shape, t.dtype), templates[which])
+    return step, parallel.from_primary(jax.tree.map(np.asarray, found[1]) if found else zeros)
+
+
+def check_processes(config: Config, backend: str, tasks, shared_scratch: bool = False,
+                    n: int | None = None) -> None:
+    """With ``n`` processes (default: those joined by :func:`mjx_hexapod.parallel.initialize`): the MJX
+    backend (the native one does not split runs over devices; ``"auto"`` passes, it is resolved later),
+    and every task's runs split evenly over the processes; :class:`RunFolderError` naming the fields.
+    Nothing to check with one process."""
+    n = jax.process_count() if n is None else n
+    if n == 1:
+        return
+    if backend not in ("mjx", "auto"):
+        raise RunFolderError(f"--num-processes={n}: several processes split the runs over their devices "
+                             f"on the mjx backend only, not {backend!r} (use --backend mjx)")
+    e = config.experiment
+    runs = {"source": (n_runs("source", config), "experiment.seeds x experiment.source_trials"),
+            "target": (e.seeds, "experiment.seeds") if shared_scratch else
+            (n_runs("target", config), "2 x experiment.seeds")}
+    for t in tasks:
+        r, named = runs[t]
+        if r % n:
+            raise RunFolderError(f"--num-processes={n}: the {t} task's {r} runs ({named}) do not split "
+                                 f"evenly over {n} processes")
+
+
 def chunk_length(block: int) -> int:
     """Generations per compiled chunk: the largest divisor of ``block`` up to 10 (progress every chunk)."""
     return max(d for d in range(1, min(block, 10) + 1) if block % d == 0)
@@ -206,7 +243,10 @@ class Experiment:
         self.config = store.config
         self.backend = resolve_backend(backend)
         self.tasks = tuple(store.meta.get("tasks", TASKS))
-        self.progress = progress
+        # several processes (parallel.initialize): all evolve the runs together, split over their devices;
+        # process 0 alone draws the progress bar and writes the report
+        self.primary = parallel.is_primary()
+        self.progress = progress and self.primary
         self.log = log
         e = self.config.experiment
         self.generations = {"source": e.generations, "target": e.target_generations}
@@ -244,6 +284,7 @@ class Experiment:
                                  "donor gives the source task too (it is the same one), so name one folder")
             source_from = scratch_from
         backend = resolve_backend(backend)
+        check_processes(config, backend, tasks, scratch_from is not None)
         # read the donor before the folder is made: a refusal leaves nothing behind; one checkpoint of a
         # scratch donor gives both its source task and its scratch runs
         scratch = None
@@ -292,6 +333,8 @@ class Experiment:
             named = ", ".join(f"{k}: run {a} vs installed {b}" for k, (a, b) in diff.items())
             raise RunFolderError(f"--resume {out}: package versions differ ({named}); pass "
                                  "--allow-version-change to continue anyway (results may not be identical)")
+        check_processes(store.config, stored, tuple(store.meta.get("tasks", TASKS)),
+                        bool(store.meta.get("scratch_from")))
         exp = cls(store, stored, **kw)
         exp.restore()
         return exp
@@ -338,7 +381,7 @@ class Experiment:
         done = 0
         for t in TASKS:
             if self.states[t] is not None:
-                done += int(np.asarray(self.states[t].generation).max()) + (1 if t == "target" else 0)
+                done += int(parallel.to_host(self.states[t].generation).max()) + (1 if t == "target" else 0)
         return done
 
     def _runs(self, name: str) -> int:
@@ -351,7 +394,7 @@ class Experiment:
         for t in TASKS:
             if self.states[t] is not None:
                 state = _runs_slice(self.states[t], 0, self._runs(t))  # without a joined scratch half
-                tree[t] = {"state": jax.tree.map(np.asarray, state),
+                tree[t] = {"state": parallel.to_host(state),
                            "history": {k: np.asarray(v) for k, v in self.history[t].items()}}
         if self.features is not None:
             tree["features"] = np.asarray(self.features)
@@ -376,7 +419,12 @@ class Experiment:
         return tree
 
     def save(self) -> None:
-        self.store.save(self._step(), self._tree())
+        """Checkpoint the run. With several processes every process gathers the state (a collective) and
+        process 0 alone writes it: orbax writes numpy leaves from process 0 only, and a resumed run hands
+        process 0's checkpoint to the others (:meth:`restore`)."""
+        step, tree = self._step(), self._tree()
+        if self.primary:
+            self.store.save(step, tree)
 
     def checkpointed_features(self):
         """The transfer features in the run's newest checkpoint that holds them (read only), or None."""
@@ -414,8 +462,11 @@ class Experiment:
             self.states["target"] = _runs_concat(self.states["target"], self.scratch["state"])
 
     def restore(self) -> None:
-        """Load the newest complete checkpoint; fall back to older ones if it is unreadable."""
-        found = self.store.restore_latest([self._template(1), self._template(0)], log=self.log)
+        """Load the newest complete checkpoint; fall back to older ones if it is unreadable. With several
+        processes, process 0 reads its checkpoint and every process goes on from that one."""
+        templates = [self._template(1), self._template(0)]
+        found = self.store.restore_latest(templates, log=self.log) if self.primary else None
+        found = _checkpoint_from_primary(found, templates)
         if found is None:
             self.log(f"no complete checkpoint in {self.out}: starting the run from the beginning")
             self.store.drop_metrics()
@@ -430,13 +481,15 @@ class Experiment:
         self.store.keep_metrics(keep)
         done = ", ".join(f"{t} generation {int(np.asarray(self.states[t].generation).max())}"
                          for t in TASKS if self.states[t] is not None)
-        self.log(f"resumed {self.out} from checkpoint {step} ({done})")
+        whose = "" if self.primary else "process 0's "
+        self.log(f"resumed {self.out} from {whose}checkpoint {step} ({done})")
 
     # ---------------------------------------------------------- execution
     def _init_task(self, name: str) -> None:
         t0 = time.time()
         k_run, pop, fit = self.initial_evaluation(name)
         state = evolution.init_from_fitness(k_run, pop, fit, self.config)
+        state = jax.tree.map(jnp.asarray, parallel.from_primary(state))  # one start for every process
         hist = {}
         for k, spec in history_template(name, self.config, self.generations[name]).items():
             hist[k] = np.zeros(spec.shape, spec.dtype)
@@ -493,12 +546,12 @@ class Experiment:
         if mesh is None:
             # Committed inputs from the first call on: a first call with uncommitted arrays and later calls
             # with the (committed) outputs of the previous chunk would compile the chunk twice.
-            self.states[name] = jax.device_put(self.states[name], jax.devices()[0])
+            self.states[name] = jax.device_put(self.states[name], jax.local_devices()[0])
         else:  # the runs axis over every local device
             self.states[name] = parallel.shard_runs(self.states[name], mesh)
             task, params = parallel.replicate(task, mesh), parallel.replicate(params, mesh)
         self.timings[f"{name}_devices"] = 1 if mesh is None else int(mesh.devices.size)
-        done = int(np.asarray(self.states[name].generation).max())
+        done = int(parallel.to_host(self.states[name].generation).max())
         next_ckpt = (done // e.checkpoint_every + 1) * e.checkpoint_every
         chunk = chunk_length(e.block)
         t_task = time.time()
@@ -509,7 +562,7 @@ class Experiment:
                 n = min(chunk, block_end - done)
                 t0 = time.time()
                 state, st = self._chunk_fn(n)(self.states[name], task, params)
-                st = jax.tree.map(np.asarray, st)
+                st = parallel.to_host(st)
                 self.states[name] = state
                 for k in self.history[name]:
                     self.history[name][k][done + 1:done + 1 + n, :runs] = getattr(st, k)
@@ -522,6 +575,7 @@ class Experiment:
                 evals = int(h["evaluations"][done].sum()) - evals0
                 bar.update(name, task.terrain, offset + done, float(h["best"][done].max()),
                            float(h["best"][done].mean()), fails, evals / max(time.time() - t_task, 1e-9))
+                self._interrupt = parallel.any_process(self._interrupt)  # all processes stop at one chunk
                 if self._interrupt:
                     break
             self._write_row(name, done)
@@ -531,8 +585,19 @@ class Experiment:
             if self._interrupt:
                 self.store.wait()
                 raise Interrupted(f"interrupted at {name} generation {done}; checkpoint saved. "
-                                  f"Resume with: python experiments/transfer.py --resume {self.out}")
+                                  f"Resume with: python experiments/transfer.py --resume {self._resume_folder()}"
+                                  + ("" if jax.process_count() == 1 else " and the same --coordinator-address, "
+                                     "--num-processes and --process-id as this process, on every process"))
+        if parallel.spans_processes(mesh):  # every process holds the whole state from here on
+            self.states[name] = jax.tree.map(jnp.asarray, parallel.to_host(self.states[name]))
         self.timings[f"{name}_s"] = round(time.time() - t_task, 3)
+
+    def _resume_folder(self) -> Path:
+        """The folder to name in ``--resume``: process 0's (a process K > 0 keeps its own with
+        ``-processK`` added, :func:`mjx_hexapod.cli.start_processes`)."""
+        tail = f"-process{jax.process_index()}"
+        return self.out if self.primary or not self.out.name.endswith(tail) else \
+            self.out.with_name(self.out.name[: -len(tail)])
 
     def best_of(self, name: str) -> Chromosome:
         """Best individual of every run of ``name``, ``Chromosome[R]``."""
@@ -548,7 +613,8 @@ class Experiment:
               "checkpoint; press Ctrl-C again to stop at once", file=sys.stderr, flush=True)
 
     def execute(self, handle_sigint: bool = True) -> dict:
-        """Run (or continue) every stage; returns the results dict (also written as results.json)."""
+        """Run (or continue) every stage; returns the results dict (also written as results.json). With
+        several processes, process 0 returns it; the others return None once process 0 has written it."""
         from mjx_hexapod import analysis, evaluation, writers
 
         old = signal.signal(signal.SIGINT, self._on_sigint) if handle_sigint and \
@@ -563,7 +629,8 @@ class Experiment:
             if "target" in self.tasks:
                 if self.features is None:
                     t0 = time.time()
-                    self.features = np.asarray(knowledge_features(self.best_of("source"), self.config))
+                    self.features = parallel.from_primary(
+                        np.asarray(knowledge_features(self.best_of("source"), self.config)))
                     self.timings["transfer_s"] = round(time.time() - t0, 3)
                 self._run_task("target", bar, self.generations["source"])
                 self._join_scratch()
@@ -571,6 +638,10 @@ class Experiment:
             bar.close()
             if old is not None:
                 signal.signal(signal.SIGINT, old)
+        if not self.primary:  # its checkpoints hold the same runs as process 0's; the report is process 0's
+            self.store.close()
+            parallel.wait_for_all("mjx_hexapod report")
+            return None
         t0 = time.time()
         evals = evaluation.evaluate_run(self)
         self.timings["evaluation_s"] = round(time.time() - t0, 3)
@@ -583,6 +654,7 @@ class Experiment:
         self.timings["total_s"] = round(time.time() - t_all, 3)
         self.store.write_json("results.json", results)
         self.store.close()
+        parallel.wait_for_all("mjx_hexapod report")
         return results
 
 

@@ -139,8 +139,9 @@ class Ground:
 
 
 def put_model(model: mujoco.MjModel):
-    """The MJX (JAX implementation) copy of ``model``."""
-    return mjx.put_model(model, impl="jax")
+    """The MJX (JAX implementation) copy of ``model``, on this process's first device (``put_model``'s
+    default, ``jax.devices()[0]``, is process 0's where several processes run)."""
+    return mjx.put_model(model, device=jax.local_devices()[0], impl="jax")
 
 
 def ground_for(model: mujoco.MjModel, table: terrain_mod.BlockTable | None) -> Ground:

@@ -150,8 +150,15 @@ class RunStore:
         if self._manager is None:
             import orbax.checkpoint as ocp
 
+            import jax
+
+            # with several processes only process 0 checkpoints (the gathered state, numpy leaves; orbax
+            # writes those from process 0 alone): a manager of that process, which waits for no other
+            me = jax.process_index()
+            multi = {} if jax.process_count() == 1 else {"multiprocessing_options": ocp.options.MultiprocessingOptions(
+                primary_host=me, active_processes={me}, barrier_sync_key_prefix=f"process{me}")}
             opts = ocp.CheckpointManagerOptions(max_to_keep=self.config.experiment.keep_checkpoints, create=True,
-                                                enable_async_checkpointing=True)
+                                                enable_async_checkpointing=True, **multi)
             self._manager = ocp.CheckpointManager((self.path / "checkpoints").resolve(), options=opts)
         return self._manager
 

@@ -95,6 +95,12 @@ def test_help_lists_every_field_with_its_meaning():
     (["--preset", "huge"], "preset"),
     (["--mgg.offspring", "0"], "mgg.offspring"),
     (["--generations", "ten"], "experiment.generations"),
+    (["--num-processes", "0"], "--num-processes"),
+    (["--process-id", "1"], "--num-processes"),
+    (["--num-processes", "2"], "--coordinator-address"),
+    (["--num-processes", "2", "--process-id", "2", "--coordinator-address", "127.0.0.1:1"], "--process-id"),
+    (["--num-processes", "2", "--coordinator-address", "127.0.0.1:1", "--backend", "native"], "--backend mjx"),
+    (["--num-processes", "3", "--coordinator-address", "127.0.0.1:1", "--backend", "mjx"], "experiment.seeds"),
 ])
 def test_bad_input_is_refused_before_work(tmp_path, args, field):
     out = tmp_path / "never"
@@ -259,3 +265,59 @@ def test_progress_bar_names_each_number_and_the_backend_choice_is_explained():
     assert "best max over runs 3.210" in text and "mean over runs 2.870" in text and "failed 12%" in text
     assert "no GPU visible" in cli.backend_note("auto", "native")  # the test machines have no GPU
     assert "slower" in cli.backend_note("mjx", "mjx") and cli.backend_note("native", "native") is None
+
+
+def _free_port() -> int:
+    import socket
+
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+@pytest.mark.slow  # MJX on 2 CPU cores: 226 s with a warm compilation cache
+def test_two_processes_interrupted_and_resumed_equal_one_process(tmp_path):
+    """The smoke run over two processes (one CPU core each, ``--backend mjx``): interrupted by a SIGINT to
+    one process, both stop at the same chunk; resumed from process 0's checkpoint, the report and every
+    metrics row equal a one-process run's; process 1 writes no report."""
+    import os
+
+    mjx = ["--preset", "smoke", "--backend", "mjx", "--no-progress"]
+    # one core, as each of the two processes (MJX on this CPU: _xla_guard.py, item 2)
+    one = subprocess.run(["taskset", "-c", "0", *cmd(*mjx, "--out", str(tmp_path / "one"))], capture_output=True,
+                         text=True, timeout=1200, env=env(), cwd=ROOT)
+    assert one.returncode == 0, one.stderr[-3000:]
+
+    def start(*args):
+        port = str(_free_port())
+        procs = []
+        for k in range(2):
+            procs.append(subprocess.Popen(
+                ["taskset", "-c", str(k % os.cpu_count()), *cmd(*args, "--coordinator-address", f"127.0.0.1:{port}",
+                                                            "--num-processes", "2", "--process-id", str(k))],
+                stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=env(), cwd=ROOT))
+        return procs
+
+    out = tmp_path / "two"
+    procs = start(*mjx, "--out", str(out))
+    deadline = time.time() + 900
+    while not (out / "metrics.jsonl").exists() or len((out / "metrics.jsonl").read_text().splitlines()) < 2:
+        assert time.time() < deadline and procs[0].poll() is None, procs[0].communicate()[1][-3000:]
+        time.sleep(1)
+    procs[1].send_signal(signal.SIGINT)
+    res = [p.communicate(timeout=900) for p in procs]
+    assert [p.returncode for p in procs] == [130, 130], [r[1][-2000:] for r in res]
+    assert all("interrupted at" in r[1] for r in res)
+    assert not (tmp_path / "two-process1" / "checkpoints").exists()
+    procs = start("--resume", str(out), "--no-progress")
+    res = [p.communicate(timeout=1200) for p in procs]
+    assert [p.returncode for p in procs] == [0, 0], [r[1][-2000:] for r in res]
+    assert "process 0's checkpoint" in res[1][0] and "the report are process 0's" in res[1][0]
+    assert not (tmp_path / "two-process1" / "results.json").exists()
+    assert comparable(out) == comparable(tmp_path / "one")
+
+    def rows(folder):
+        return [{k: v for k, v in json.loads(line).items() if k != "time"}
+                for line in (folder / "metrics.jsonl").read_text().splitlines()]
+
+    assert rows(out) == rows(tmp_path / "one") == rows(tmp_path / "two-process1")

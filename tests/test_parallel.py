@@ -203,3 +203,88 @@ def test_stored_programs_are_kept_between_processes_and_give_the_jitted_results(
     again = second["again"]
     assert again["stats"] == {"exported": 1, "loaded": 0, "jitted": 0} and again["got"] == first["got"]
     assert again["files"] == first["files"]  # the corrupt file was overwritten, nothing else added
+
+
+PROCESSES = """
+import os, sys
+import mjx_hexapod
+import jax, jax.numpy as jnp, numpy as np
+from mjx_hexapod import evolution, parallel, pipeline
+from mjx_hexapod.config import override
+from mjx_hexapod.fitness import Fitness
+
+me = int(os.environ["PROCESS_ID"])
+parallel.initialize(os.environ["COORDINATOR"], 2, me)
+assert jax.process_count() == 2 and len(jax.devices()) == 4 and len(jax.local_devices()) == 2
+assert parallel.is_primary() == (me == 0)
+cfg = override(mjx_hexapod.DEFAULT, {"experiment.seeds": 2, "experiment.source_trials": 4, "mgg.families": 2})
+
+def evaluate(c, key):
+    m = c.mask[..., None]
+    err = jnp.sum(jnp.where(m, (c.postures - 0.3) ** 2, 0.0), (-1, -2)) / jnp.sum(m, (-1, -2))
+    z = jnp.zeros_like(err, jnp.int32)
+    return Fitness(-err, -err, -err, -err, z, z, z, z)
+
+keys = pipeline.source_keys(cfg)  # 8 runs
+state = jax.device_put(evolution.init_runs(keys, evaluate, cfg), jax.local_devices()[0])
+params = evolution.make_strategy(cfg).default_params
+block = jax.jit(lambda s, p: evolution.run_block(s, evaluate, p, 6, cfg))
+one, st1 = block(state, params)  # this process alone, on one of its devices
+mesh = parallel.runs_mesh(8)
+assert mesh.devices.size == 4 and parallel.spans_processes(mesh)
+assert [d.process_index for d in mesh.devices.flat] == [0, 0, 1, 1]
+assert parallel.runs_mesh(6).devices.size == 2 and parallel.spans_processes(parallel.runs_mesh(6))
+try:
+    parallel.runs_mesh(7)
+    raise AssertionError("7 runs over 2 processes were accepted")
+except ValueError as err:
+    assert "2 processes" in str(err), err
+sharded = parallel.shard_runs(state, mesh)
+assert not sharded.mgg.fitness.is_fully_addressable  # half of the runs live in the other process
+four, st4 = block(sharded, parallel.replicate(params, mesh))
+whole, st_whole = parallel.to_host(four), parallel.to_host(st4)
+np.testing.assert_array_equal(np.asarray(one.mgg.population.postures), whole.mgg.population.postures)
+np.testing.assert_array_equal(np.asarray(one.mgg.fitness), whole.mgg.fitness)
+np.testing.assert_array_equal(np.asarray(st1.best), st_whole.best)
+# process 0's value everywhere; a stop asked for by one process is seen by both
+got = parallel.from_primary({"a": np.full(3, 10.0 + me), "b": np.int32(me)})
+assert got["a"].tolist() == [10.0] * 3 and int(got["b"]) == 0, got
+assert parallel.any_process(me == 1) and not parallel.any_process(False)
+parallel.wait_for_all("test barrier")
+print("PROCESSES OK", me, flush=True)
+"""
+
+
+def _free_port() -> int:
+    import socket
+
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+def _two_processes(code: str, extra_env=None, timeout=600):
+    """``code`` in two processes joined by :func:`mjx_hexapod.parallel.initialize` (env PROCESS_ID and
+    COORDINATOR); returns both CompletedProcess-like (rc, out, err) triples."""
+    env = dict(os.environ, PYTHONPATH=str(ROOT) + os.pathsep + os.environ.get("PYTHONPATH", ""),
+               COORDINATOR=f"127.0.0.1:{_free_port()}", JAX_PLATFORMS="cpu", **(extra_env or {}))
+    procs = [subprocess.Popen([sys.executable, "-c", textwrap.dedent(code)], stdout=subprocess.PIPE,
+                              stderr=subprocess.PIPE, text=True, cwd=ROOT, env=dict(env, PROCESS_ID=str(k)))
+             for k in range(2)]
+    try:
+        outs = [p.communicate(timeout=timeout) for p in procs]
+        return [(p.returncode, out, err) for p, (out, err) in zip(procs, outs)]
+    finally:
+        for p in procs:
+            if p.poll() is None:
+                p.kill()
+
+
+def test_runs_over_two_processes_equal_one_process():
+    """Two processes of two CPU devices each (gloo): the runs axis over all four devices gives the runs of
+    one device bit for bit, gathered whole in each process; process 0's value reaches both; a stop
+    asked for by one process is seen by both; 7 runs do not split over 2 processes."""
+    xla = os.environ.get("XLA_FLAGS", "") + " --xla_force_host_platform_device_count=2"
+    results = _two_processes(PROCESSES, {"XLA_FLAGS": xla})
+    for k, (rc, out, err) in enumerate(results):
+        assert rc == 0 and f"PROCESSES OK {k}" in out, f"process {k}: {err[-3000:]}"
