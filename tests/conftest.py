@@ -62,6 +62,15 @@ ROOT = os.path.abspath(os.path.join(os.path.dirname(__file__), ".."))
 SMOKE = ["--preset", "smoke", "--backend", "native", "--no-progress"]
 
 
+def free_port() -> int:
+    """A TCP port on 127.0.0.1 that nothing listens on now (a coordinator for test processes)."""
+    import socket
+
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
 def script_env():
     """The environment of a script run by a test: this checkout first on the path, unbuffered output."""
     e = dict(os.environ)

@@ -10,7 +10,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from conftest import SMOKE
+from conftest import SMOKE, free_port
 from conftest import script_env as env
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -267,14 +267,6 @@ def test_progress_bar_names_each_number_and_the_backend_choice_is_explained():
     assert "slower" in cli.backend_note("mjx", "mjx") and cli.backend_note("native", "native") is None
 
 
-def _free_port() -> int:
-    import socket
-
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
-
-
 @pytest.mark.slow  # MJX on 2 CPU cores: 226 s with a warm compilation cache
 def test_two_processes_interrupted_and_resumed_equal_one_process(tmp_path):
     """The smoke run over two processes (one CPU core each, ``--backend mjx``): interrupted by a SIGINT to
@@ -289,7 +281,7 @@ def test_two_processes_interrupted_and_resumed_equal_one_process(tmp_path):
     assert one.returncode == 0, one.stderr[-3000:]
 
     def start(*args):
-        port = str(_free_port())
+        port = str(free_port())
         procs = []
         for k in range(2):
             procs.append(subprocess.Popen(

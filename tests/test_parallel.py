@@ -6,6 +6,8 @@ import sys
 import textwrap
 from pathlib import Path
 
+from conftest import free_port
+
 ROOT = Path(__file__).resolve().parents[1]
 
 
@@ -255,19 +257,11 @@ print("PROCESSES OK", me, flush=True)
 """
 
 
-def _free_port() -> int:
-    import socket
-
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
-
-
 def _two_processes(code: str, extra_env=None, timeout=600):
     """``code`` in two processes joined by :func:`mjx_hexapod.parallel.initialize` (env PROCESS_ID and
     COORDINATOR); returns both CompletedProcess-like (rc, out, err) triples."""
     env = dict(os.environ, PYTHONPATH=str(ROOT) + os.pathsep + os.environ.get("PYTHONPATH", ""),
-               COORDINATOR=f"127.0.0.1:{_free_port()}", JAX_PLATFORMS="cpu", **(extra_env or {}))
+               COORDINATOR=f"127.0.0.1:{free_port()}", JAX_PLATFORMS="cpu", **(extra_env or {}))
     procs = [subprocess.Popen([sys.executable, "-c", textwrap.dedent(code)], stdout=subprocess.PIPE,
                               stderr=subprocess.PIPE, text=True, cwd=ROOT, env=dict(env, PROCESS_ID=str(k)))
              for k in range(2)]
