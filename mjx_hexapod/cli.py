@@ -206,6 +206,9 @@ def start_processes(args: argparse.Namespace, config: Config | None = None, task
 
     if config is not None:
         pipeline.check_processes(config, config.experiment.backend, tasks, n=n)
+    print(f"process {k} of {n}: waiting up to {parallel.JOIN_TIMEOUT_S} s for all {n} processes to join at "
+          f"{args.coordinator_address} (the same command with --process-id 0..{n - 1}, one on each host)",
+          file=sys.stderr, flush=True)
     parallel.initialize(args.coordinator_address, n, k)
     return Path(folder) if k == 0 else Path(f"{Path(folder)}-process{k}")
 

@@ -23,6 +23,7 @@ import numpy as np
 from jax.sharding import Mesh, NamedSharding, PartitionSpec
 
 BARRIER_TIMEOUT_S = 24 * 3600  # how long a process waits for the others (process 0's report) at a barrier
+JOIN_TIMEOUT_S = 300  # how long a starting process waits for all the others to join (then JAX aborts it)
 
 
 def initialize(coordinator_address: str, num_processes: int, process_id: int) -> None:
@@ -33,9 +34,13 @@ def initialize(coordinator_address: str, num_processes: int, process_id: int) ->
     if num_processes < 1 or not 0 <= process_id < num_processes:
         raise ValueError(f"--process-id={process_id} with --num-processes={num_processes}: the process id "
                          f"must be in 0..{num_processes - 1}")
+    import inspect
+
     jax.config.update("jax_cpu_collectives_implementation", "gloo")
-    jax.distributed.initialize(coordinator_address=coordinator_address, num_processes=num_processes,
-                               process_id=process_id, shutdown_timeout_seconds=BARRIER_TIMEOUT_S)
+    kw = {"coordinator_address": coordinator_address, "num_processes": num_processes, "process_id": process_id,
+          "initialization_timeout": JOIN_TIMEOUT_S, "shutdown_timeout_seconds": BARRIER_TIMEOUT_S}
+    known = inspect.signature(jax.distributed.initialize).parameters
+    jax.distributed.initialize(**{k: v for k, v in kw.items() if k in known})
 
 
 def is_primary() -> bool:
