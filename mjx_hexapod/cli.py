@@ -178,8 +178,8 @@ def add_process_options(p: argparse.ArgumentParser) -> None:
                    help="address of process 0, which every process reaches (jax.distributed.initialize)")
     g.add_argument("--num-processes", type=int, default=1, metavar="N", help="processes in the run (default 1)")
     g.add_argument("--process-id", type=int, default=0, metavar="K",
-                   help="this process, 0..N-1; process K > 0 writes its checkpoints to the folder "
-                        "--out (or --resume) with '-processK' added")
+                   help="this process, 0..N-1; process K > 0 keeps its config and metrics in the folder "
+                        "--out (or --resume) with '-processK' added (the checkpoints are process 0's)")
 
 
 def start_processes(args: argparse.Namespace, config: Config | None = None, tasks=("source", "target")):
@@ -210,7 +210,7 @@ def start_processes(args: argparse.Namespace, config: Config | None = None, task
           f"{args.coordinator_address} (the same command with --process-id 0..{n - 1}, one on each host)",
           file=sys.stderr, flush=True)
     parallel.initialize(args.coordinator_address, n, k)
-    return Path(folder) if k == 0 else Path(f"{Path(folder)}-process{k}")
+    return parallel.process_folder(folder)
 
 
 def fail(message: str, status: int = 2):

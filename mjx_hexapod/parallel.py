@@ -18,6 +18,8 @@ them agree on a stop. ``docs/performance.md`` ("Several GPUs") gives the command
 
 from __future__ import annotations
 
+from pathlib import Path
+
 import jax
 import numpy as np
 from jax.sharding import Mesh, NamedSharding, PartitionSpec
@@ -46,6 +48,20 @@ def initialize(coordinator_address: str, num_processes: int, process_id: int) ->
 def is_primary() -> bool:
     """Whether this process is process 0, the one that writes the report (always, with one process)."""
     return jax.process_index() == 0
+
+
+def process_folder(folder) -> Path:
+    """This process's run folder for the folder named on the command line: that folder for process 0,
+    with ``-processK`` added for process K > 0 (its config and metrics rows)."""
+    k = jax.process_index()
+    return Path(folder) if k == 0 else Path(f"{Path(folder)}-process{k}")
+
+
+def named_folder(folder) -> Path:
+    """The folder named on the command line for this process's run folder (:func:`process_folder` undone)."""
+    folder, k = Path(folder), jax.process_index()
+    tail = f"-process{k}"
+    return folder.with_name(folder.name[: -len(tail)]) if k and folder.name.endswith(tail) else folder
 
 
 def runs_mesh(n_runs: int, devices=None) -> Mesh | None:

@@ -584,20 +584,14 @@ class Experiment:
                 next_ckpt = (done // e.checkpoint_every + 1) * e.checkpoint_every
             if self._interrupt:
                 self.store.wait()
+                named = parallel.named_folder(self.out)
                 raise Interrupted(f"interrupted at {name} generation {done}; checkpoint saved. "
-                                  f"Resume with: python experiments/transfer.py --resume {self._resume_folder()}"
+                                  f"Resume with: python experiments/transfer.py --resume {named}"
                                   + ("" if jax.process_count() == 1 else " and the same --coordinator-address, "
                                      "--num-processes and --process-id as this process, on every process"))
         if parallel.spans_processes(mesh):  # every process holds the whole state from here on
             self.states[name] = jax.tree.map(jnp.asarray, parallel.to_host(self.states[name]))
         self.timings[f"{name}_s"] = round(time.time() - t_task, 3)
-
-    def _resume_folder(self) -> Path:
-        """The folder to name in ``--resume``: process 0's (a process K > 0 keeps its own with
-        ``-processK`` added, :func:`mjx_hexapod.cli.start_processes`)."""
-        tail = f"-process{jax.process_index()}"
-        return self.out if self.primary or not self.out.name.endswith(tail) else \
-            self.out.with_name(self.out.name[: -len(tail)])
 
     def best_of(self, name: str) -> Chromosome:
         """Best individual of every run of ``name``, ``Chromosome[R]``."""
@@ -638,7 +632,7 @@ class Experiment:
             bar.close()
             if old is not None:
                 signal.signal(signal.SIGINT, old)
-        if not self.primary:  # its checkpoints hold the same runs as process 0's; the report is process 0's
+        if not self.primary:  # the checkpoints and the report are process 0's
             self.store.close()
             parallel.wait_for_all("mjx_hexapod report")
             return None

@@ -11,32 +11,38 @@ from conftest import free_port
 ROOT = Path(__file__).resolve().parents[1]
 
 
+def _env(env_extra=None) -> dict:
+    return dict(os.environ, PYTHONPATH=str(ROOT) + os.pathsep + os.environ.get("PYTHONPATH", ""), **(env_extra or {}))
+
+
 def run_python(code: str, env_extra=None, timeout=600):
-    env = dict(os.environ, PYTHONPATH=str(ROOT) + os.pathsep + os.environ.get("PYTHONPATH", ""), **(env_extra or {}))
-    return subprocess.run([sys.executable, "-c", textwrap.dedent(code)], capture_output=True, text=True, env=env,
-                          cwd=ROOT, timeout=timeout)
+    return subprocess.run([sys.executable, "-c", textwrap.dedent(code)], capture_output=True, text=True,
+                          env=_env(env_extra), cwd=ROOT, timeout=timeout)
 
 
-SHARDED = """
+# 8 runs of MGG on a known function of the genes (no simulator): angles near 0.3 rad are best
+TOY_RUNS = """
 import mjx_hexapod
 import jax, jax.numpy as jnp, numpy as np
 from mjx_hexapod import evolution, parallel, pipeline
 from mjx_hexapod.config import override
 from mjx_hexapod.fitness import Fitness
-assert len(jax.devices()) == 4, jax.devices()
 cfg = override(mjx_hexapod.DEFAULT, {"experiment.seeds": 2, "experiment.source_trials": 4, "mgg.families": 2})
 
 def evaluate(c, key):
-    # a known function of the genes (no simulator): angles near 0.3 rad are best
     m = c.mask[..., None]
     err = jnp.sum(jnp.where(m, (c.postures - 0.3) ** 2, 0.0), (-1, -2)) / jnp.sum(m, (-1, -2))
     z = jnp.zeros_like(err, jnp.int32)
     return Fitness(-err, -err, -err, -err, z, z, z, z)
 
 keys = pipeline.source_keys(cfg)  # 8 runs
-state = evolution.init_runs(keys, evaluate, cfg)
 params = evolution.make_strategy(cfg).default_params
 block = jax.jit(lambda s, p: evolution.run_block(s, evaluate, p, 6, cfg))
+"""
+
+SHARDED = TOY_RUNS + """
+assert len(jax.devices()) == 4, jax.devices()
+state = evolution.init_runs(keys, evaluate, cfg)
 one, st1 = block(state, params)
 mesh = parallel.runs_mesh(8)
 assert mesh is not None and mesh.devices.size == 4
@@ -208,29 +214,14 @@ def test_stored_programs_are_kept_between_processes_and_give_the_jitted_results(
 
 
 PROCESSES = """
-import os, sys
-import mjx_hexapod
-import jax, jax.numpy as jnp, numpy as np
-from mjx_hexapod import evolution, parallel, pipeline
-from mjx_hexapod.config import override
-from mjx_hexapod.fitness import Fitness
-
+import os
+from mjx_hexapod import parallel
 me = int(os.environ["PROCESS_ID"])
-parallel.initialize(os.environ["COORDINATOR"], 2, me)
+parallel.initialize(os.environ["COORDINATOR"], 2, me)  # before any other JAX work
+""" + TOY_RUNS + """
 assert jax.process_count() == 2 and len(jax.devices()) == 4 and len(jax.local_devices()) == 2
 assert parallel.is_primary() == (me == 0)
-cfg = override(mjx_hexapod.DEFAULT, {"experiment.seeds": 2, "experiment.source_trials": 4, "mgg.families": 2})
-
-def evaluate(c, key):
-    m = c.mask[..., None]
-    err = jnp.sum(jnp.where(m, (c.postures - 0.3) ** 2, 0.0), (-1, -2)) / jnp.sum(m, (-1, -2))
-    z = jnp.zeros_like(err, jnp.int32)
-    return Fitness(-err, -err, -err, -err, z, z, z, z)
-
-keys = pipeline.source_keys(cfg)  # 8 runs
 state = jax.device_put(evolution.init_runs(keys, evaluate, cfg), jax.local_devices()[0])
-params = evolution.make_strategy(cfg).default_params
-block = jax.jit(lambda s, p: evolution.run_block(s, evaluate, p, 6, cfg))
 one, st1 = block(state, params)  # this process alone, on one of its devices
 mesh = parallel.runs_mesh(8)
 assert mesh.devices.size == 4 and parallel.spans_processes(mesh)
@@ -252,6 +243,9 @@ np.testing.assert_array_equal(np.asarray(st1.best), st_whole.best)
 got = parallel.from_primary({"a": np.full(3, 10.0 + me), "b": np.int32(me)})
 assert got["a"].tolist() == [10.0] * 3 and int(got["b"]) == 0, got
 assert parallel.any_process(me == 1) and not parallel.any_process(False)
+# process K > 0 keeps its own folder beside the one named, and names that one again for --resume
+mine = parallel.process_folder("/r/run")
+assert str(mine) == ("/r/run" if me == 0 else "/r/run-process1") and str(parallel.named_folder(mine)) == "/r/run"
 parallel.wait_for_all("test barrier")
 print("PROCESSES OK", me, flush=True)
 """
@@ -260,8 +254,7 @@ print("PROCESSES OK", me, flush=True)
 def _two_processes(code: str, extra_env=None, timeout=600):
     """``code`` in two processes joined by :func:`mjx_hexapod.parallel.initialize` (env PROCESS_ID and
     COORDINATOR); returns both CompletedProcess-like (rc, out, err) triples."""
-    env = dict(os.environ, PYTHONPATH=str(ROOT) + os.pathsep + os.environ.get("PYTHONPATH", ""),
-               COORDINATOR=f"127.0.0.1:{free_port()}", JAX_PLATFORMS="cpu", **(extra_env or {}))
+    env = _env(dict(COORDINATOR=f"127.0.0.1:{free_port()}", JAX_PLATFORMS="cpu", **(extra_env or {})))
     procs = [subprocess.Popen([sys.executable, "-c", textwrap.dedent(code)], stdout=subprocess.PIPE,
                               stderr=subprocess.PIPE, text=True, cwd=ROOT, env=dict(env, PROCESS_ID=str(k)))
              for k in range(2)]
