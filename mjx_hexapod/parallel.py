@@ -30,9 +30,9 @@ JOIN_TIMEOUT_S = 300  # how long a starting process waits for all the others to 
 
 def initialize(coordinator_address: str, num_processes: int, process_id: int) -> None:
     """Join JAX's distributed runtime as process ``process_id`` of ``num_processes`` (before any other JAX
-    work). On a CPU the processes' collectives go through gloo. The runtime's shutdown waits up to
-    :data:`BARRIER_TIMEOUT_S` for the other processes, so the processes that only evolve can wait for
-    process 0's report."""
+    work). On a CPU the processes' collectives go through gloo. The processes that only evolve wait for
+    process 0's report at an explicit barrier (:func:`wait_for_all`, up to :data:`BARRIER_TIMEOUT_S`);
+    the runtime's shutdown keeps JAX's default wait, so a process whose partner failed exits."""
     if num_processes < 1 or not 0 <= process_id < num_processes:
         raise ValueError(f"--process-id={process_id} with --num-processes={num_processes}: the process id "
                          f"must be in 0..{num_processes - 1}")
@@ -40,7 +40,7 @@ def initialize(coordinator_address: str, num_processes: int, process_id: int) ->
 
     jax.config.update("jax_cpu_collectives_implementation", "gloo")
     kw = {"coordinator_address": coordinator_address, "num_processes": num_processes, "process_id": process_id,
-          "initialization_timeout": JOIN_TIMEOUT_S, "shutdown_timeout_seconds": BARRIER_TIMEOUT_S}
+          "initialization_timeout": JOIN_TIMEOUT_S}
     known = inspect.signature(jax.distributed.initialize).parameters
     jax.distributed.initialize(**{k: v for k, v in kw.items() if k in known})
 
