@@ -280,30 +280,50 @@ def test_two_processes_interrupted_and_resumed_equal_one_process(tmp_path):
                          text=True, timeout=1200, env=env(), cwd=ROOT)
     assert one.returncode == 0, one.stderr[-3000:]
 
-    def start(*args):
+    logs = tmp_path / "logs"
+    logs.mkdir()
+
+    def start(phase, *args):
+        # output to files, not pipes: nothing blocks on a full pipe, and a failure shows both processes' logs
         port = str(free_port())
         procs = []
         for k in range(2):
-            procs.append(subprocess.Popen(
-                ["taskset", "-c", str(k % os.cpu_count()), *cmd(*args, "--coordinator-address", f"127.0.0.1:{port}",
-                                                            "--num-processes", "2", "--process-id", str(k))],
-                stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=env(), cwd=ROOT))
+            with open(logs / f"{phase}{k}.out", "w") as o, open(logs / f"{phase}{k}.err", "w") as e:
+                procs.append(subprocess.Popen(
+                    ["taskset", "-c", str(k % os.cpu_count()),
+                     *cmd(*args, "--coordinator-address", f"127.0.0.1:{port}", "--num-processes", "2",
+                          "--process-id", str(k))], stdout=o, stderr=e, text=True, env=env(), cwd=ROOT))
         return procs
 
+    def wait(phase, procs, timeout):
+        for p in procs:
+            try:
+                p.wait(timeout=timeout)
+            except subprocess.TimeoutExpired:
+                p.kill()
+        return [((logs / f"{phase}{k}.out").read_text(), (logs / f"{phase}{k}.err").read_text())
+                for k in range(2)], [p.returncode for p in procs]
+
+    def tails(res):
+        return "\n".join(f"--- process {k} stderr ---\n{r[1][-2500:]}" for k, r in enumerate(res))
+
     out = tmp_path / "two"
-    procs = start(*mjx, "--out", str(out))
+    procs = start("run", *mjx, "--out", str(out))
     deadline = time.time() + 900
     while not (out / "metrics.jsonl").exists() or len((out / "metrics.jsonl").read_text().splitlines()) < 2:
-        assert time.time() < deadline and procs[0].poll() is None, procs[0].communicate()[1][-3000:]
+        if time.time() > deadline or any(p.poll() is not None for p in procs):
+            res, rcs = wait("run", procs, 60)
+            pytest.fail(f"the two-process run ended or stalled before its second metrics row (rc {rcs})\n"
+                        + tails(res))
         time.sleep(1)
     procs[1].send_signal(signal.SIGINT)
-    res = [p.communicate(timeout=900) for p in procs]
-    assert [p.returncode for p in procs] == [130, 130], [r[1][-2000:] for r in res]
-    assert all("interrupted at" in r[1] for r in res)
+    res, rcs = wait("run", procs, 900)
+    assert rcs == [130, 130], tails(res)
+    assert all("interrupted at" in r[1] for r in res), tails(res)
     assert not (tmp_path / "two-process1" / "checkpoints").exists()
-    procs = start("--resume", str(out), "--no-progress")
-    res = [p.communicate(timeout=1200) for p in procs]
-    assert [p.returncode for p in procs] == [0, 0], [r[1][-2000:] for r in res]
+    procs = start("resume", "--resume", str(out), "--no-progress")
+    res, rcs = wait("resume", procs, 1200)
+    assert rcs == [0, 0], tails(res)
     assert "process 0's checkpoint" in res[1][0] and "the report are process 0's" in res[1][0]
     assert not (tmp_path / "two-process1" / "results.json").exists()
     assert comparable(out) == comparable(tmp_path / "one")
