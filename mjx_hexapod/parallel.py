@@ -120,10 +120,16 @@ def any_process(flag: bool) -> bool:
     return bool(np.asarray(multihost_utils.process_allgather(np.int32(bool(flag)))).max())
 
 
+_BARRIERS: dict[str, int] = {}
+
+
 def wait_for_all(name: str) -> None:
-    """Block until every process has called ``wait_for_all(name)`` (no-op with one process)."""
+    """Block until every process has called ``wait_for_all(name)`` as often as this one (no-op with one
+    process): the n-th call of a name is its own barrier, so a study's conditions each wait once."""
     if jax.process_count() == 1:
         return
+    _BARRIERS[name] = _BARRIERS.get(name, 0) + 1
+    name = f"{name} #{_BARRIERS[name]}"
     from jax._src import distributed
 
     client = getattr(distributed.global_state, "client", None)

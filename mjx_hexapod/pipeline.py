@@ -673,8 +673,11 @@ def _open_donor(folder, config: Config, backend: str, arg: str, what: str, diffe
 
 
 def _donor_checkpoint(reader: "Experiment", arg: str, folder, task: str, templates, generations: int):
-    """``(step, tree)`` of the donor's newest checkpoint, which must hold ``task`` finished, read only."""
-    found = reader.store.restore_latest(templates, log=lambda line: None, set_aside=False)
+    """``(step, tree)`` of the donor's newest checkpoint, which must hold ``task`` finished, read only. With
+    several processes, process 0's checkpoint (the others keep none) in every process."""
+    found = reader.store.restore_latest(templates, log=lambda line: None, set_aside=False) \
+        if parallel.is_primary() else None
+    found = _checkpoint_from_primary(found, templates)
     done = None if found is None else int(np.asarray(found[1][task]["state"].generation).max())
     if done != generations:
         raise RunFolderError(f"{arg}={folder}: no checkpoint there holds the finished {task} task "

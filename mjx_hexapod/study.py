@@ -80,18 +80,24 @@ def run_study(out, base: Config, conditions, backend: str = "auto", progress: bo
 
     ``share_scratch`` (with ``share_source``): a condition that differs from the donor only in the transfer
     (``config.TRANSFER_ONLY``: all five above) takes over its target task's scratch runs too, which it would
-    evolve again from the same keys, and evolves only its transfer runs (``scratch_from`` in study.json)."""
-    from mjx_hexapod import pipeline
+    evolve again from the same keys, and evolves only its transfer runs (``scratch_from`` in study.json).
+
+    With several processes (:func:`mjx_hexapod.parallel.initialize`; ``out`` is this process's folder,
+    :func:`mjx_hexapod.parallel.process_folder`): process 0 decides for every condition whether it is done,
+    continued or new and which donor it takes over, and the others follow (their folders hold configs and
+    metrics rows only, the checkpoints and reports are process 0's); only process 0 writes study.json."""
+    from mjx_hexapod import parallel, pipeline
     from mjx_hexapod.config import scratch_differences
-    from mjx_hexapod.store import RunStore, check_new_folder
+    from mjx_hexapod.store import RunFolderError, RunStore, check_new_folder
     from mjx_hexapod.task import resolve_backend
 
     backend = resolve_backend(backend)
-
+    primary = parallel.is_primary()
+    names = list(CONDITIONS)
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     index_path = out / "study.json"
-    index = json.loads(index_path.read_text()) if index_path.exists() else {"conditions": {}}
+    index = json.loads(index_path.read_text()) if primary and index_path.exists() else {"conditions": {}}
     for name in conditions:
         cfg = condition_config(base, name)
         folder = out / name
@@ -99,21 +105,41 @@ def run_study(out, base: Config, conditions, backend: str = "auto", progress: bo
         segments = list(entry.get("segments_s", []))
         t0 = time.time()
         ran = True
-        try:
+        # the plan: 0 done, 1 continue, 2 new; the donor (index in CONDITIONS, -1: none); its scratch runs too
+        plan, donor, scratch = 2, None, False
+        if primary:
             if (folder / "results.json").exists():
+                plan = 0
+            elif (folder / "config.json").exists():
+                plan = 1
+            else:
+                donor = source_donor(out, cfg, backend, index) if share_source else None
+                scratch = bool(donor) and share_scratch and \
+                    not scratch_differences(cfg, RunStore.open(out / index["conditions"][donor]["folder"]).config)
+        plan, d, scratch = (int(x) for x in parallel.from_primary(
+            np.asarray([plan, names.index(donor) if donor else -1, scratch])))
+        donor = names[d] if d >= 0 else None
+        # what this process has must fit the plan in every process, or all stop before any work
+        mine = {1: not (folder / "config.json").exists(), 2: folder.exists()}.get(plan, False) if not primary else False
+        if parallel.any_process(mine):
+            raise RunFolderError(f"{name}: process 0 {'continues its run' if plan == 1 else 'starts it anew'}, but "
+                                 f"a process other than 0 {'has no run' if plan == 1 else 'has a run already'} in "
+                                 f"its folder {name}/ beside --out with '-processK' added; run every process "
+                                 "on the folders of one study")
+        try:
+            if plan == 0:
                 log(f"{name}: done already ({folder})")
                 ran = False
-            elif (folder / "config.json").exists():
+            elif plan == 1:
                 log(f"{name}: resuming {folder}")
                 pipeline.Experiment.resume(folder, progress=progress, log=log).execute()
             else:
                 check_new_folder(folder)
-                donor = source_donor(out, cfg, backend, index) if share_source else None
                 source_from = scratch_from = None
                 if donor:
                     entry["source_from"] = donor
-                    source_from = out / index["conditions"][donor]["folder"]
-                    if share_scratch and not scratch_differences(cfg, RunStore.open(source_from).config):
+                    source_from = out / (index["conditions"][donor]["folder"] if primary else donor)
+                    if scratch:
                         entry["scratch_from"] = donor
                         scratch_from, source_from = source_from, None
                 shared = (f"; the source task{' and the scratch runs' if scratch_from else ''} of {donor}"
@@ -137,7 +163,8 @@ def run_study(out, base: Config, conditions, backend: str = "auto", progress: bo
                 for key in ("source_from", "scratch_from"):
                     if entry.get(key):
                         index["conditions"][name][key] = entry[key]
-                index_path.write_text(json.dumps(index, indent=2))
+                if primary:  # the others' "finished" would be False: their folders hold no report
+                    index_path.write_text(json.dumps(index, indent=2))
     return index
 
 

@@ -247,6 +247,7 @@ assert parallel.any_process(me == 1) and not parallel.any_process(False)
 mine = parallel.process_folder("/r/run")
 assert str(mine) == ("/r/run" if me == 0 else "/r/run-process1") and str(parallel.named_folder(mine)) == "/r/run"
 parallel.wait_for_all("test barrier")
+parallel.wait_for_all("test barrier")  # a name used again is a new barrier (a study waits once a condition)
 print("PROCESSES OK", me, flush=True)
 """
 

@@ -121,6 +121,27 @@ def test_study_runs_conditions_resumes_and_reports(tmp_path):
     assert len(list((tmp_path / "img").glob("*.png"))) == 4
 
 
+@pytest.mark.parametrize("args,field", [
+    (["--seeds", "3"], "experiment.seeds"),  # 6 source and 6 target runs split, the 3 shared scratch runs not
+    (["--backend", "native"], "--backend mjx"),
+    (["--resume", "runs/x"], "--resume"),
+])
+def test_a_study_over_processes_is_refused_before_any_process_waits(tmp_path, args, field):
+    import os
+    import subprocess
+    import sys
+
+    from conftest import ROOT, script_env
+
+    out = tmp_path / "never"
+    p = subprocess.run([sys.executable, os.path.join(ROOT, "experiments", "study.py"), "--preset", "smoke",
+                        "--conditions", "default", "share5", "--out", str(out), "--coordinator-address",
+                        "127.0.0.1:9", "--num-processes", "2", "--process-id", "1", *args],
+                       capture_output=True, text=True, timeout=120, env=script_env(), cwd=ROOT)
+    assert p.returncode == 2 and field in p.stderr, p.stderr[-2000:]
+    assert "waiting" not in p.stderr and not out.exists() and not (tmp_path / "never-process1").exists()
+
+
 def test_unknown_condition_is_refused():
     with pytest.raises(ValueError, match="condition"):
         study.condition_config(cli.preset_config("smoke"), "magic")
@@ -343,3 +364,62 @@ def test_report_cli_updates_an_existing_report_and_refuses_what_it_cannot_do(smo
     assert study.CLAIMS_HEADER in text and "![results_run_fig11.png](img/results_run_fig11.png)" in text
     assert (doc.parent / "img" / "results_run_fig11.png").exists()
     assert report.main([str(smoke_run[0]), "--update", "--out", str(doc)]) == 0 and doc.read_text() == text
+
+
+@pytest.mark.slow  # MJX on this 2-core CPU, one core a process
+@pytest.mark.timeout(1800)
+def test_a_study_over_two_processes_equals_one_process(tmp_path):
+    """``experiments/study.py`` over two processes (one CPU core each, ``--backend mjx``): ``default``, then
+    ``share0`` taking over its source task and scratch runs from process 0's checkpoint; every condition's
+    report and metrics rows equal a one-process study's; only process 0 writes study.json and reports; the
+    same command again finds both conditions done in both processes. Every device holds 2 runs or more
+    (4 seeds): with one run a device, MJX's float results on this CPU part in the last bits from the
+    one-process batch's (seen with 2 seeds), and the chaotic rollouts make that visible in the means."""
+    import os
+    import subprocess
+    import sys
+
+    from conftest import ROOT, free_port, script_env
+
+    script = [sys.executable, os.path.join(ROOT, "experiments", "study.py"), "--preset", "smoke", "--backend",
+              "mjx", "--no-progress", "--conditions", "default", "share0", "--seeds", "4", "--source-trials", "1",
+              "--generations", "2", "--target-generations", "2", "--experiment.generalisation_terrains", "0"]
+    logs = tmp_path / "logs"
+    logs.mkdir()
+
+    def study_run(tag, out, processes):
+        port, procs = str(free_port()), []
+        for k in range(processes):
+            extra = [] if processes == 1 else ["--coordinator-address", f"127.0.0.1:{port}", "--num-processes",
+                                               str(processes), "--process-id", str(k)]
+            with open(logs / f"{tag}{k}.out", "w") as o, open(logs / f"{tag}{k}.err", "w") as e:
+                procs.append(subprocess.Popen(["taskset", "-c", str(k % os.cpu_count()), *script, "--out", str(out),
+                                               *extra], stdout=o, stderr=e, env=script_env(), cwd=ROOT))
+        for p in procs:
+            try:
+                p.wait(timeout=900)
+            except subprocess.TimeoutExpired:
+                p.kill()
+        res = [((logs / f"{tag}{k}.out").read_text(), (logs / f"{tag}{k}.err").read_text())
+               for k in range(processes)]
+        assert [p.returncode for p in procs] == [0] * processes, \
+            "\n".join(f"--- process {k} stderr ---\n{r[1][-2500:]}" for k, r in enumerate(res))
+        return res
+
+    study_run("one", tmp_path / "one", 1)
+    res = study_run("two", tmp_path / "two", 2)
+    assert "share0: " in res[1][0] and "the source task and the scratch runs of default" in res[1][0]
+    index = json.loads((tmp_path / "two" / "study.json").read_text())["conditions"]
+    assert index["share0"]["scratch_from"] == "default" and index["share0"]["finished"]
+    other = tmp_path / "two-process1"
+    assert not (other / "study.json").exists() and not list(other.glob("*/results.json"))
+    assert not list(other.glob("*/checkpoints"))
+    strip = lambda d: [{k: v for k, v in json.loads(line).items() if k != "time"}
+                       for line in (d / "metrics.jsonl").read_text().splitlines()]
+    for name in ("default", "share0"):
+        a, b = (json.loads((tmp_path / f / name / "results.json").read_text()) for f in ("one", "two"))
+        for key in set(a) - {"timings", "chunks"}:
+            assert a[key] == b[key], (name, key)
+        assert strip(tmp_path / "one" / name) == strip(tmp_path / "two" / name) == strip(other / name)
+    again = study_run("again", tmp_path / "two", 2)
+    assert all(r[0].count("done already") == 2 for r in again), [r[0] for r in again]
