@@ -556,6 +556,7 @@ class Experiment:
         chunk = chunk_length(e.block)
         t_task = time.time()
         evals0 = int(self.history[name]["evaluations"][done].sum())
+        stop = False
         while done < gens:
             block_end = min((done // e.block + 1) * e.block, gens)
             while done < block_end:
@@ -575,14 +576,16 @@ class Experiment:
                 evals = int(h["evaluations"][done].sum()) - evals0
                 bar.update(name, task.terrain, offset + done, float(h["best"][done].max()),
                            float(h["best"][done].mean()), fails, evals / max(time.time() - t_task, 1e-9))
-                self._interrupt = parallel.any_process(self._interrupt)  # all processes stop at one chunk
-                if self._interrupt:
+                # all processes stop at one chunk: they decide on the flag they share here; the handler may
+                # set this process's own flag again before the lines below, which must not act on it alone
+                stop = parallel.any_process(self._interrupt)
+                if stop:
                     break
             self._write_row(name, done)
-            if done >= next_ckpt or done == gens or self._interrupt:
+            if done >= next_ckpt or done == gens or stop:
                 self.save()
                 next_ckpt = (done // e.checkpoint_every + 1) * e.checkpoint_every
-            if self._interrupt:
+            if stop:
                 self.store.wait()
                 named = parallel.named_folder(self.out)
                 raise Interrupted(f"interrupted at {name} generation {done}; checkpoint saved. "

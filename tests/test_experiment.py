@@ -250,6 +250,32 @@ def test_no_recompilation_after_the_first_chunk(tmp_path):
     assert exp._chunks[2]._cache_size() == 1
 
 
+def test_a_sigint_after_the_shared_stop_check_stops_at_the_next_chunk(tmp_path, monkeypatch):
+    """The processes decide to stop on the flag they share after a chunk (``parallel.any_process``); a SIGINT
+    that sets this process's flag just after that check (while the metrics row and the checkpoint are
+    written) must not stop this process alone: the run goes on to the next chunk and stops there, where
+    every process sees the flag. Hand-made here by setting the flag right after the first check."""
+    from mjx_hexapod import cli, parallel, pipeline
+    from mjx_hexapod.config import override
+
+    cfg = override(cli.preset_config("smoke"), {"experiment.generations": 6, "experiment.target_generations": 2,
+                                                 "experiment.generalisation_terrains": 0})
+    exp = pipeline.Experiment.create(tmp_path / "run", cfg, "native", progress=False, log=lambda *a: None,
+                                     tasks=("source",))
+    checks = []
+
+    def any_process(flag):
+        checks.append(bool(flag))
+        if len(checks) == 1:
+            exp._interrupt = True  # the signal, just after the first check
+        return bool(flag)
+
+    monkeypatch.setattr(parallel, "any_process", any_process)
+    with pytest.raises(pipeline.Interrupted, match="interrupted at source generation 4"):
+        exp._run_task("source", pipeline._Progress(6, False, cfg), 0)
+    assert checks == [False, True] and len(exp.chunk_log) == 2
+
+
 def test_progress_bar_names_each_number_and_the_backend_choice_is_explained():
     import io
 

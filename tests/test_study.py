@@ -372,12 +372,15 @@ def test_a_study_over_two_processes_equals_one_process(tmp_path):
     """``experiments/study.py`` over two processes (one CPU core each, ``--backend mjx``): ``default``, then
     ``share0`` taking over its source task and scratch runs from process 0's checkpoint; every condition's
     report and metrics rows equal a one-process study's; only process 0 writes study.json and reports; the
-    same command again finds both conditions done in both processes. Every device holds 2 runs or more
+    same command again finds both conditions done in both processes; a study interrupted by a SIGINT to
+    process 1 in ``default``'s target task stops in both and the same command continues it. Every device holds 2 runs or more
     (4 seeds): with one run a device, MJX's float results on this CPU part in the last bits from the
     one-process batch's (seen with 2 seeds), and the chaotic rollouts make that visible in the means."""
     import os
+    import signal
     import subprocess
     import sys
+    import time
 
     from conftest import ROOT, free_port, script_env
 
@@ -387,7 +390,7 @@ def test_a_study_over_two_processes_equals_one_process(tmp_path):
     logs = tmp_path / "logs"
     logs.mkdir()
 
-    def study_run(tag, out, processes):
+    def study_run(tag, out, processes, interrupt=False):
         port, procs = str(free_port()), []
         for k in range(processes):
             extra = [] if processes == 1 else ["--coordinator-address", f"127.0.0.1:{port}", "--num-processes",
@@ -395,6 +398,13 @@ def test_a_study_over_two_processes_equals_one_process(tmp_path):
             with open(logs / f"{tag}{k}.out", "w") as o, open(logs / f"{tag}{k}.err", "w") as e:
                 procs.append(subprocess.Popen(["taskset", "-c", str(k % os.cpu_count()), *script, "--out", str(out),
                                                *extra], stdout=o, stderr=e, env=script_env(), cwd=ROOT))
+        if interrupt:  # SIGINT to process 1 once default's source task is done: both stop in its target task
+            rows, deadline = out / "default" / "metrics.jsonl", time.time() + 900
+            while not (rows.exists() and len(rows.read_text().splitlines()) >= 2):
+                if time.time() > deadline or any(p.poll() is not None for p in procs):
+                    break
+                time.sleep(0.5)
+            procs[1].send_signal(signal.SIGINT)
         for p in procs:
             try:
                 p.wait(timeout=900)
@@ -402,12 +412,15 @@ def test_a_study_over_two_processes_equals_one_process(tmp_path):
                 p.kill()
         res = [((logs / f"{tag}{k}.out").read_text(), (logs / f"{tag}{k}.err").read_text())
                for k in range(processes)]
-        assert [p.returncode for p in procs] == [0] * processes, \
+        assert [p.returncode for p in procs] == [130 if interrupt else 0] * processes, \
             "\n".join(f"--- process {k} stderr ---\n{r[1][-2500:]}" for k, r in enumerate(res))
         return res
 
     study_run("one", tmp_path / "one", 1)
-    res = study_run("two", tmp_path / "two", 2)
+    stopped = study_run("stopped", tmp_path / "two", 2, interrupt=True)
+    assert all("interrupted at target generation" in r[1] and "study interrupted" in r[1] for r in stopped)
+    res = study_run("two", tmp_path / "two", 2)  # the same command: default continued, share0 new
+    assert all("default: resuming" in r[0] for r in res), [r[0] for r in res]
     assert "share0: " in res[1][0] and "the source task and the scratch runs of default" in res[1][0]
     index = json.loads((tmp_path / "two" / "study.json").read_text())["conditions"]
     assert index["share0"]["scratch_from"] == "default" and index["share0"]["finished"]
