@@ -54,8 +54,7 @@ def main(argv=None) -> int:
         index = study.run_study(out, base, conditions, base.experiment.backend, progress=not args.no_progress,
                                 share_source=not args.no_share_source, share_scratch=not args.no_share_scratch)
     except pipeline.Interrupted as err:
-        stopped = str(err).split(" Resume with")[0]  # the hint of a single run does not apply to a study
-        print(f"{stopped}\nstudy interrupted: the same command (same --out) continues it with this condition",
+        print(f"{err.stopped}\nstudy interrupted: the same command (same --out) continues it with this condition",
               file=sys.stderr, flush=True)
         return 130
     except RunFolderError as err:

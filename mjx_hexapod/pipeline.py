@@ -51,7 +51,12 @@ TASKS = ("source", "target")
 
 
 class Interrupted(RuntimeError):
-    """SIGINT arrived; the current chunk finished and a checkpoint was saved."""
+    """SIGINT arrived; the current chunk finished and a checkpoint was saved. ``stopped`` says where
+    (``"interrupted at <task> generation <n>; checkpoint saved."``); the message adds how to resume the run."""
+
+    def __init__(self, stopped: str, resume: str = ""):
+        super().__init__(f"{stopped} {resume}".strip())
+        self.stopped = stopped
 
 
 def enable_compilation_cache() -> str | None:
@@ -588,7 +593,7 @@ class Experiment:
             if stop:
                 self.store.wait()
                 named = parallel.named_folder(self.out)
-                raise Interrupted(f"interrupted at {name} generation {done}; checkpoint saved. "
+                raise Interrupted(f"interrupted at {name} generation {done}; checkpoint saved.",
                                   f"Resume with: python experiments/transfer.py --resume {named}"
                                   + ("" if jax.process_count() == 1 else " and the same --coordinator-address, "
                                      "--num-processes and --process-id as this process, on every process"))

@@ -120,8 +120,8 @@ def run_study(out, base: Config, conditions, backend: str = "auto", progress: bo
             np.asarray([plan, names.index(donor) if donor else -1, scratch])))
         donor = names[d] if d >= 0 else None
         # what this process has must fit the plan in every process, or all stop before any work
-        mine = {1: not (folder / "config.json").exists(), 2: folder.exists()}.get(plan, False) if not primary else False
-        if parallel.any_process(mine):
+        unfit = not primary and (plan == 1 and not (folder / "config.json").exists() or plan == 2 and folder.exists())
+        if parallel.any_process(unfit):
             raise RunFolderError(f"{name}: process 0 {'continues its run' if plan == 1 else 'starts it anew'}, but "
                                  f"a process other than 0 {'has no run' if plan == 1 else 'has a run already'} in "
                                  f"its folder {name}/ beside --out with '-processK' added; run every process "

@@ -79,6 +79,53 @@ def script_env():
     return e
 
 
+class Processes:
+    """A script started as ``n`` processes of one run (``--coordinator-address/--num-processes/--process-id``
+    added where ``n`` > 1), each pinned to its own core, its output in files under ``logs`` (no pipe to
+    fill; a failure shows every process's log): the two-process tests of the pipeline and the study."""
+
+    def __init__(self, logs, tag: str, argv, n: int):
+        import subprocess
+
+        self.logs, self.tag, self.n = logs, tag, n
+        port, self.procs = free_port(), []
+        logs.mkdir(parents=True, exist_ok=True)
+        for k in range(n):
+            extra = [] if n == 1 else ["--coordinator-address", f"127.0.0.1:{port}", "--num-processes", str(n),
+                                       "--process-id", str(k)]
+            with open(logs / f"{tag}{k}.out", "w") as o, open(logs / f"{tag}{k}.err", "w") as e:
+                self.procs.append(subprocess.Popen(["taskset", "-c", str(k % os.cpu_count()), *argv, *extra],
+                                                   stdout=o, stderr=e, env=script_env(), cwd=ROOT))
+
+    def wait_for_rows(self, metrics, rows: int, limit: float = 900) -> bool:
+        """Whether ``metrics`` (a metrics.jsonl) reached ``rows`` lines while every process ran."""
+        import time
+
+        deadline = time.time() + limit
+        while not (metrics.exists() and len(metrics.read_text().splitlines()) >= rows):
+            if time.time() > deadline or any(p.poll() is not None for p in self.procs):
+                return False
+            time.sleep(0.5)
+        return True
+
+    def finish(self, timeout: float = 900):
+        """Wait for every process (kill one past ``timeout``): ``([(stdout, stderr)] a process, [rc])``."""
+        import subprocess
+
+        for p in self.procs:
+            try:
+                p.wait(timeout=timeout)
+            except subprocess.TimeoutExpired:
+                p.kill()
+                p.wait()
+        return ([((self.logs / f"{self.tag}{k}.out").read_text(), (self.logs / f"{self.tag}{k}.err").read_text())
+                 for k in range(self.n)], [p.returncode for p in self.procs])
+
+    @staticmethod
+    def tails(res) -> str:
+        return "\n".join(f"--- process {k} stderr ---\n{r[1][-2500:]}" for k, r in enumerate(res))
+
+
 @pytest.fixture(scope="session")
 def smoke_run(tmp_path_factory):
     """One ``experiments/transfer.py --preset smoke`` run, shared by the experiment, study and notebook tests:

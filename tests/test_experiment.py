@@ -10,7 +10,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from conftest import SMOKE, free_port
+from conftest import SMOKE, Processes
 from conftest import script_env as env
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -298,58 +298,24 @@ def test_two_processes_interrupted_and_resumed_equal_one_process(tmp_path):
     """The smoke run over two processes (one CPU core each, ``--backend mjx``): interrupted by a SIGINT to
     one process, both stop at the same chunk; resumed from process 0's checkpoint, the report and every
     metrics row equal a one-process run's; process 1 writes no report."""
-    import os
-
     mjx = ["--preset", "smoke", "--backend", "mjx", "--no-progress"]
-    # one core, as each of the two processes (MJX on this CPU: _xla_guard.py, item 2)
-    one = subprocess.run(["taskset", "-c", "0", *cmd(*mjx, "--out", str(tmp_path / "one"))], capture_output=True,
-                         text=True, timeout=1200, env=env(), cwd=ROOT)
-    assert one.returncode == 0, one.stderr[-3000:]
-
     logs = tmp_path / "logs"
-    logs.mkdir()
-
-    def start(phase, *args):
-        # output to files, not pipes: nothing blocks on a full pipe, and a failure shows both processes' logs
-        port = str(free_port())
-        procs = []
-        for k in range(2):
-            with open(logs / f"{phase}{k}.out", "w") as o, open(logs / f"{phase}{k}.err", "w") as e:
-                procs.append(subprocess.Popen(
-                    ["taskset", "-c", str(k % os.cpu_count()),
-                     *cmd(*args, "--coordinator-address", f"127.0.0.1:{port}", "--num-processes", "2",
-                          "--process-id", str(k))], stdout=o, stderr=e, text=True, env=env(), cwd=ROOT))
-        return procs
-
-    def wait(phase, procs, timeout):
-        for p in procs:
-            try:
-                p.wait(timeout=timeout)
-            except subprocess.TimeoutExpired:
-                p.kill()
-        return [((logs / f"{phase}{k}.out").read_text(), (logs / f"{phase}{k}.err").read_text())
-                for k in range(2)], [p.returncode for p in procs]
-
-    def tails(res):
-        return "\n".join(f"--- process {k} stderr ---\n{r[1][-2500:]}" for k, r in enumerate(res))
-
+    # one core, as each of the two processes (MJX on this CPU: _xla_guard.py, item 2)
+    res, rcs = Processes(logs, "one", cmd(*mjx, "--out", str(tmp_path / "one")), 1).finish(1200)
+    assert rcs == [0], Processes.tails(res)
     out = tmp_path / "two"
-    procs = start("run", *mjx, "--out", str(out))
-    deadline = time.time() + 900
-    while not (out / "metrics.jsonl").exists() or len((out / "metrics.jsonl").read_text().splitlines()) < 2:
-        if time.time() > deadline or any(p.poll() is not None for p in procs):
-            res, rcs = wait("run", procs, 60)
-            pytest.fail(f"the two-process run ended or stalled before its second metrics row (rc {rcs})\n"
-                        + tails(res))
-        time.sleep(1)
-    procs[1].send_signal(signal.SIGINT)
-    res, rcs = wait("run", procs, 900)
-    assert rcs == [130, 130], tails(res)
-    assert all("interrupted at" in r[1] for r in res), tails(res)
+    two = Processes(logs, "run", cmd(*mjx, "--out", str(out)), 2)
+    if not two.wait_for_rows(out / "metrics.jsonl", 2):
+        res, rcs = two.finish(60)
+        pytest.fail(f"the two-process run ended or stalled before its second metrics row (rc {rcs})\n"
+                    + Processes.tails(res))
+    two.procs[1].send_signal(signal.SIGINT)
+    res, rcs = two.finish(900)
+    assert rcs == [130, 130], Processes.tails(res)
+    assert all("interrupted at" in r[1] for r in res), Processes.tails(res)
     assert not (tmp_path / "two-process1" / "checkpoints").exists()
-    procs = start("resume", "--resume", str(out), "--no-progress")
-    res, rcs = wait("resume", procs, 1200)
-    assert rcs == [0, 0], tails(res)
+    res, rcs = Processes(logs, "resume", cmd("--resume", str(out), "--no-progress"), 2).finish(1200)
+    assert rcs == [0, 0], Processes.tails(res)
     assert "process 0's checkpoint" in res[1][0] and "the report are process 0's" in res[1][0]
     assert not (tmp_path / "two-process1" / "results.json").exists()
     assert comparable(out) == comparable(tmp_path / "one")

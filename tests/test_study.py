@@ -373,47 +373,28 @@ def test_a_study_over_two_processes_equals_one_process(tmp_path):
     ``share0`` taking over its source task and scratch runs from process 0's checkpoint; every condition's
     report and metrics rows equal a one-process study's; only process 0 writes study.json and reports; the
     same command again finds both conditions done in both processes; a study interrupted by a SIGINT to
-    process 1 in ``default``'s target task stops in both and the same command continues it. Every device holds 2 runs or more
-    (4 seeds): with one run a device, MJX's float results on this CPU part in the last bits from the
-    one-process batch's (seen with 2 seeds), and the chaotic rollouts make that visible in the means."""
+    process 1 in ``default``'s target task stops in both and the same command continues it. Every device
+    holds 2 runs or more (4 seeds): with one run a device, MJX's float results on this CPU part in the last
+    bits from the one-process batch's (seen with 2 seeds), and the chaotic rollouts make that visible in
+    the means."""
     import os
     import signal
-    import subprocess
     import sys
-    import time
 
-    from conftest import ROOT, free_port, script_env
+    from conftest import ROOT, Processes
 
     script = [sys.executable, os.path.join(ROOT, "experiments", "study.py"), "--preset", "smoke", "--backend",
               "mjx", "--no-progress", "--conditions", "default", "share0", "--seeds", "4", "--source-trials", "1",
               "--generations", "2", "--target-generations", "2", "--experiment.generalisation_terrains", "0"]
     logs = tmp_path / "logs"
-    logs.mkdir()
 
     def study_run(tag, out, processes, interrupt=False):
-        port, procs = str(free_port()), []
-        for k in range(processes):
-            extra = [] if processes == 1 else ["--coordinator-address", f"127.0.0.1:{port}", "--num-processes",
-                                               str(processes), "--process-id", str(k)]
-            with open(logs / f"{tag}{k}.out", "w") as o, open(logs / f"{tag}{k}.err", "w") as e:
-                procs.append(subprocess.Popen(["taskset", "-c", str(k % os.cpu_count()), *script, "--out", str(out),
-                                               *extra], stdout=o, stderr=e, env=script_env(), cwd=ROOT))
+        run = Processes(logs, tag, [*script, "--out", str(out)], processes)
         if interrupt:  # SIGINT to process 1 once default's source task is done: both stop in its target task
-            rows, deadline = out / "default" / "metrics.jsonl", time.time() + 900
-            while not (rows.exists() and len(rows.read_text().splitlines()) >= 2):
-                if time.time() > deadline or any(p.poll() is not None for p in procs):
-                    break
-                time.sleep(0.5)
-            procs[1].send_signal(signal.SIGINT)
-        for p in procs:
-            try:
-                p.wait(timeout=900)
-            except subprocess.TimeoutExpired:
-                p.kill()
-        res = [((logs / f"{tag}{k}.out").read_text(), (logs / f"{tag}{k}.err").read_text())
-               for k in range(processes)]
-        assert [p.returncode for p in procs] == [130 if interrupt else 0] * processes, \
-            "\n".join(f"--- process {k} stderr ---\n{r[1][-2500:]}" for k, r in enumerate(res))
+            run.wait_for_rows(out / "default" / "metrics.jsonl", 2)
+            run.procs[1].send_signal(signal.SIGINT)
+        res, rcs = run.finish(900)
+        assert rcs == [130 if interrupt else 0] * processes, Processes.tails(res)
         return res
 
     study_run("one", tmp_path / "one", 1)
