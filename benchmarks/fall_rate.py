@@ -12,7 +12,9 @@ starts come from one fixed key (``--key``), the same for every run, and every ru
 with the mean over rollouts (failed rollouts at ``fitness.worst``) whatever fitness the run itself
 optimised (``fitness.aggregate``), so runs that optimised different fitnesses are compared on one
 scale. Prints per run and group: mean fitness, failed rollouts, gaits with at least one fall,
-failures by cause.
+failures by cause; and per look, over both groups, whether the gaits fall on the same starts
+(``shared_starts``: pairs of gaits falling on one start against their number if each gait's falls lay
+on starts of their own, with a permutation p).
 
 With two or more runs it also compares each run with the first, paired by seed and group (the i-th
 gait of one run against the i-th of the other): the exact Wilcoxon signed-rank test
@@ -36,6 +38,7 @@ import mjx_hexapod  # noqa: F401  (CPU hang guard before jax)
 
 import jax
 import numpy as np
+from scipy.stats import spearmanr
 
 from mjx_hexapod.config import override
 from mjx_hexapod.fitness import CAUSES
@@ -84,7 +87,47 @@ def score(run_dir: Path, starts: int, terrains: int, key: int = KEY, backend: st
                 "causes": {c: int(sum(getattr(p, c)[sl].sum() for p in pts)) for c in CAUSES},
             }
         out["groups"][group] = {"reported_fitness": g["fitness"], **rows}
+    # every gait of a terrain's call met the same starts: do their falls lie on the same ones?
+    out["shared_starts"] = {
+        name: shared_starts(np.concatenate([p.failures for p in pts], -1), [p.failures.shape[-1] for p in pts])
+        for name, pts in zip(LOOKS, (per_terrain[:1], per_terrain[1:])) if pts}
     return out
+
+
+def shared_starts(fails, blocks=None, permutations: int = 10000, seed: int = 0) -> dict:
+    """Whether gaits fall on the same starts: ``fails [gaits, rollouts]`` (every gait from the same starts),
+    ``blocks`` the rollouts of each terrain in order (falls are moved only within their terrain).
+
+    ``pairs``: pairs of gaits that fell on one start (the sum over starts of k (k - 1) / 2, k the gaits
+    falling there). ``expected``: its mean if each gait's falls lay on starts of their own, each gait's
+    falls placed at random over its terrain's starts (exact: the sum over gait pairs and terrains of
+    n_g n_h / R); ``p``: the share of ``permutations`` such placements with as many pairs or more. A
+    ``ratio`` far above 1 says the starts, not the gaits, make the falls. ``gaits_falling``: how many starts
+    saw k gaits fall, for each k; ``worst``: the starts where most gaits fell, with that number."""
+    f = np.asarray(fails, bool)
+    g, r = f.shape
+    blocks = [r] if blocks is None else list(blocks)
+    if sum(blocks) != r:
+        raise ValueError(f"blocks {blocks} add to {sum(blocks)} rollouts, fails has {r}")
+    k = f.sum(0)
+    pairs = int((k * (k - 1) // 2).sum())
+    expected, rng, null = 0.0, np.random.default_rng(seed), np.zeros(permutations, np.int64)
+    at = 0
+    for size in blocks:
+        n = f[:, at:at + size].sum(1).astype(float)
+        expected += float((n.sum() ** 2 - (n ** 2).sum()) / 2 / size)
+        for lo in range(0, permutations, 500):  # each gait's falls put on random starts of this terrain
+            m = min(500, permutations - lo)
+            ranks = rng.random((m, g, size)).argsort(-1).argsort(-1)
+            kk = (ranks < n[None, :, None]).sum(1)  # [m, size]: gaits falling on each start
+            null[lo:lo + m] += (kk * (kk - 1) // 2).sum(-1)
+        at += size
+    order = np.argsort(-k, kind="stable")[:5]
+    return {"gaits": g, "rollouts": r, "failed": int(f.sum()), "pairs": pairs, "expected": expected,
+            "ratio": pairs / expected if expected else float("nan"),
+            "p": float((1 + (null >= pairs).sum()) / (1 + permutations)),
+            "gaits_falling": {int(x): int((k == x).sum()) for x in np.unique(k)},
+            "worst": [[int(i), int(k[i])] for i in order if k[i] > 0]}
 
 
 def _per_gait(row: dict, look: str) -> tuple[np.ndarray, np.ndarray]:
@@ -99,7 +142,9 @@ def _per_gait(row: dict, look: str) -> tuple[np.ndarray, np.ndarray]:
 
 def compare(base: dict, other: dict) -> dict:
     """``other`` against ``base`` per look both have: mean per-gait fall rate and fitness of each, the
-    difference (other - base) and the exact paired Wilcoxon p of each, paired gait by gait."""
+    difference (other - base) and the exact paired Wilcoxon p of each, paired gait by gait; and the
+    Spearman correlation of the per-gait fall rates (``fall_rate_rho``, with its p): for one run looked at
+    from two sets of starts (``--key``), how far falling is a property of the gait."""
     out = {}
     for look in LOOKS:
         if look not in base["groups"][GROUPS[0]] or look not in other["groups"][GROUPS[0]]:
@@ -107,9 +152,12 @@ def compare(base: dict, other: dict) -> dict:
         (ra, ma), (rb, mb) = _per_gait(base, look), _per_gait(other, look)
         if ra.shape != rb.shape:
             raise ValueError(f"{other['run']} has {rb.size} gaits, {base['run']} {ra.size}: they do not pair")
+        rho = spearmanr(ra, rb) if np.ptp(ra) and np.ptp(rb) else None  # undefined where one side is constant
         out[look] = {"fall_rate": [float(ra.mean()), float(rb.mean())], "fall_rate_p": paired_test(rb, ra)["p_value"],
                      "fitness": [float(ma.mean()), float(mb.mean())], "fitness_diff": float(mb.mean() - ma.mean()),
-                     "fitness_p": paired_test(mb, ma)["p_value"], "pairs": int(ra.size)}
+                     "fitness_p": paired_test(mb, ma)["p_value"], "pairs": int(ra.size),
+                     "fall_rate_rho": float(rho.statistic) if rho else float("nan"),
+                     "fall_rate_rho_p": float(rho.pvalue) if rho else float("nan")}
     return out
 
 
@@ -145,7 +193,8 @@ def main() -> int:
         for look, c in compare(rows[0], row).items():
             print(f"  {look:15s} fall rate {100 * c['fall_rate'][0]:.2f}% -> {100 * c['fall_rate'][1]:.2f}% "
                   f"(p {c['fall_rate_p']:.3f})  fitness {c['fitness'][0]:.3f} -> {c['fitness'][1]:.3f} "
-                  f"({c['fitness_diff']:+.3f}, p {c['fitness_p']:.3f})  [{c['pairs']} pairs]", flush=True)
+                  f"({c['fitness_diff']:+.3f}, p {c['fitness_p']:.3f})  per-gait fall rates correlated "
+                  f"rho {c['fall_rate_rho']:.2f} (p {c['fall_rate_rho_p']:.1e})  [{c['pairs']} pairs]", flush=True)
     if a.json:
         a.json.write_text(json.dumps(rows, indent=1))
     return 0
@@ -161,6 +210,11 @@ def _print_row(row: dict) -> None:
                 print(f"  {group:16s} {name:15s} mean {s['mean_fitness']:.3f}  failed {s['failed']} of "
                       f"{s['rollouts']} ({100 * s['failed'] / s['rollouts']:.1f}%)  gaits with a fall "
                       f"{s['gaits_with_a_fall']} of {s['gaits']}  [{causes or 'none'}]", flush=True)
+    for name, s in row.get("shared_starts", {}).items():
+        print(f"  both groups      {name:15s} {s['failed']} falls of {s['gaits']} gaits on {s['rollouts']} shared "
+              f"starts: {s['pairs']} pairs of gaits fell on the same start, {s['expected']:.1f} expected if each "
+              f"gait fell on starts of its own (x{s['ratio']:.2f}, p {s['p']:.4f}); starts by gaits falling "
+              f"{s['gaits_falling']}", flush=True)
 
 
 if __name__ == "__main__":

@@ -336,6 +336,8 @@ def test_fall_rate_compares_runs_gait_by_gait_with_the_exact_test(tmp_path, monk
     assert c["pairs"] == 5 and c["fall_rate_p"] == pytest.approx(0.0625) and c["fitness_p"] == pytest.approx(0.0625)
     np.testing.assert_allclose(c["fall_rate"], [15 / 40, 2 / 80])
     assert c["fitness_diff"] == pytest.approx(np.mean([0.5, 0.2, 0.1, 0.3, 0.05]))
+    # Spearman of the fall rates by hand: ranks 4 3 2 5 1 against 2 4.5 4.5 2 2 (ties at their mean rank)
+    assert c["fall_rate_rho"] == pytest.approx(-2.5 / np.sqrt(10 * 7.5))
     short = row("c", [0, 1, 1, 0, 0], [2.5, 2.3, 2.3, 2.6, 2.45])
     short["groups"][fr.GROUPS[1]]["fresh starts"].update(gait_failed=[0], gait_means=[2.4], gaits=1, rollouts=8)
     with pytest.raises(ValueError, match="do not pair"):
@@ -348,6 +350,36 @@ def test_fall_rate_compares_runs_gait_by_gait_with_the_exact_test(tmp_path, monk
     assert fr.main() == 0
     out = capsys.readouterr().out
     assert "b against a" in out and "fall rate 37.50% -> 2.50% (p 0.062)" in out, out
+
+
+def test_fall_rate_says_whether_gaits_fall_on_the_same_starts():
+    """``fall_rate.shared_starts`` on hand-made falls: gaits all falling on one start give every pair of
+    gaits there (far above the independent placement's mean, smallest p the permutations allow); gaits
+    falling on starts of their own give no pair; the exact expectation is the permutations' mean, and falls
+    are moved only within their terrain's block of starts."""
+    fr = _benchmark("fall_rate")
+    together = np.zeros((6, 20), bool)
+    together[:, 3] = True
+    s = fr.shared_starts(together, permutations=2000)
+    assert s["pairs"] == 15 and s["expected"] == pytest.approx(15 * 1 / 20)
+    assert s["p"] == pytest.approx(1 / 2001) and s["gaits_falling"] == {0: 19, 6: 1} and s["worst"] == [[3, 6]]
+    apart = np.eye(6, 20, dtype=bool)
+    a = fr.shared_starts(apart, permutations=2000)
+    assert a["pairs"] == 0 and a["p"] == 1.0 and a["ratio"] == 0
+    rng = np.random.default_rng(3)
+    f = rng.random((5, 12)) < 0.3
+    n = f.sum(1)
+    exact = (n.sum() ** 2 - (n ** 2).sum()) / 2 / 12
+    assert fr.shared_starts(f)["expected"] == pytest.approx(exact)
+    # two terrains of 10 starts; all falls on the first: placed within it, the expectation is that of 10 starts
+    two = np.zeros((4, 20), bool)
+    two[:, 0], two[:2, 1] = True, True
+    b = fr.shared_starts(two, blocks=[10, 10], permutations=4000)
+    nb = np.array([2, 2, 1, 1])
+    assert b["expected"] == pytest.approx((nb.sum() ** 2 - (nb ** 2).sum()) / 2 / 10)
+    assert b["pairs"] == 6 + 1
+    with pytest.raises(ValueError, match="add to 15"):
+        fr.shared_starts(two, blocks=[10, 5])
 
 
 def test_fidelity_benchmark_looks_at_a_run_folder_and_keeps_its_stage_timings(smoke_run, tmp_path, monkeypatch,
