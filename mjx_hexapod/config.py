@@ -136,6 +136,9 @@ class MGGConfig:
     reevaluate: bool = F(True, "evaluate both parents again beside their children each generation, so no "
                                "survivor keeps a lucky draw (not in the paper: false; costs 2 evaluations a "
                                "family; docs/design.md)")
+    accumulate: bool = F(False, "with reevaluate: a parent's fitness is the mean of all its evaluations so far "
+                                "(each generation's fresh one added), not the last alone, so a gait that "
+                                "survives long is known from many starts (docs/design.md)")
 
 
 @dataclasses.dataclass(frozen=True)
@@ -421,6 +424,8 @@ def validate(c: Config) -> Config:
     _check(g.angle_sigma_deg >= 0, "mgg.angle_sigma_deg", g.angle_sigma_deg, ">= 0 deg")
     _check(g.roulette in ("proportional", "shifted"), "mgg.roulette", g.roulette, "'proportional' or 'shifted'")
     _check(g.roulette_eps > 0, "mgg.roulette_eps", g.roulette_eps, "> 0")
+    _check(g.reevaluate or not g.accumulate, "mgg.accumulate", g.accumulate,
+           "false unless mgg.reevaluate is true (only re-evaluated parents have evaluations to add)")
 
     _check(0 <= tr.n_transfer <= g.population, "transfer.n_transfer", tr.n_transfer, f"0..mgg.population ({g.population})")
     _check(tr.knowledge in ("paths", "vectors", "harmonic"), "transfer.knowledge", tr.knowledge,

@@ -80,7 +80,7 @@ def make_strategy(config: Config = DEFAULT) -> MGG:
     g = config.mgg
     return MGG(population_size=g.population, num_offspring=g.offspring, num_families=g.families,
                variation=HexapodVariation(config), roulette=g.roulette, roulette_floor=g.roulette_floor,
-               roulette_eps=g.roulette_eps, reevaluate_parents=g.reevaluate)
+               roulette_eps=g.roulette_eps, reevaluate_parents=g.reevaluate, accumulate=g.accumulate)
 
 
 def posture_counts(population: Chromosome, config: Config = DEFAULT) -> jax.Array:

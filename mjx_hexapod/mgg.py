@@ -22,6 +22,11 @@ their children, from the same random starts where the caller uses common
 random numbers, and ``tell`` compares the family on those fresh values and
 stores them: a survivor keeps no lucky draw from an earlier generation.
 Each generation then costs ``K * (num_offspring + 2)`` evaluations.
+``accumulate=True`` (with ``reevaluate_parents``) keeps instead the mean of
+all of an individual's evaluations so far (``AccumulatedMGGState.counts``
+says how many): the fresh value is added to the stored mean, so a long survivor's
+fitness rests on many draws and no longer on the last one alone, at no cost
+in evaluations. A child enters with its one evaluation.
 
 Roulette (``roulette=``):
 
@@ -84,6 +89,16 @@ class MGGState:
 
 @jax.tree_util.register_dataclass
 @dataclasses.dataclass(frozen=True)
+class AccumulatedMGGState(MGGState):
+    """The state of a strategy that accumulates (``accumulate=True``): ``counts [P]``, the evaluations averaged
+    in each fitness. A separate class, so that the state (and the checkpoints) of a strategy without it keep
+    their fields."""
+
+    counts: jax.Array
+
+
+@jax.tree_util.register_dataclass
+@dataclasses.dataclass(frozen=True)
 class MGGMetrics:
     """After a generation: the population's best and mean fitness, evaluations so far."""
 
@@ -102,7 +117,8 @@ class MGG:
 
     def __init__(self, population_size: int = 20, num_offspring: int = 10, num_families: int = 1,
                  variation: Variation | None = None, roulette: str = "proportional",
-                 roulette_floor: float = 0.0, roulette_eps: float = 1e-3, reevaluate_parents: bool = False):
+                 roulette_floor: float = 0.0, roulette_eps: float = 1e-3, reevaluate_parents: bool = False,
+                 accumulate: bool = False):
         if population_size < 2:
             raise ValueError(f"population_size={population_size} is not allowed: >= 2")
         if num_offspring < 1:
@@ -114,6 +130,9 @@ class MGG:
             raise ValueError(f"roulette={roulette!r} is not allowed: one of {ROULETTES}")
         if variation is None:
             raise ValueError("variation is required: a function (key, a, b, params) -> child")
+        if accumulate and not reevaluate_parents:
+            raise ValueError("accumulate=True is not allowed without reevaluate_parents=True: only re-evaluated "
+                             "parents have evaluations to add")
         self.population_size = population_size
         self.num_offspring = num_offspring
         self.num_families = num_families
@@ -122,6 +141,7 @@ class MGG:
         self._floor = roulette_floor
         self._eps = roulette_eps
         self.reevaluate_parents = bool(reevaluate_parents)
+        self.accumulate = bool(accumulate)
 
     @property
     def num_kids(self) -> int:
@@ -145,9 +165,11 @@ class MGG:
         n = jax.tree.leaves(population)[0].shape[0]
         if n != self.population_size:
             raise ValueError(f"population has {n} individuals, the strategy was built for {self.population_size}")
-        return MGGState(population=population, fitness=jnp.asarray(fitness, jnp.float32),
-                        pairs=jnp.zeros((self.num_families, 2), jnp.int32),
-                        generation=jnp.zeros((), jnp.int32), evaluations=jnp.asarray(n, jnp.int32))
+        extra = {"counts": jnp.ones((n,), jnp.int32)} if self.accumulate else {}
+        return (AccumulatedMGGState if self.accumulate else MGGState)(
+            population=population, fitness=jnp.asarray(fitness, jnp.float32),
+            pairs=jnp.zeros((self.num_families, 2), jnp.int32), generation=jnp.zeros((), jnp.int32),
+            evaluations=jnp.asarray(n, jnp.int32), **extra)
 
     def ask(self, key, state: MGGState, params: MGGParams):
         """``x``: the children (``K * num_offspring``, family-major), then the ``2K`` parents pair by pair if
@@ -186,26 +208,34 @@ class MGG:
         kid_fit = fitness[:n_kids].reshape(fam, self.num_offspring)
         parent_fit = (fitness[n_kids:].reshape(fam, 2) if self.reevaluate_parents
                       else state.fitness[state.pairs])  # [K, 2]
+        kid_n = jnp.ones((fam, self.num_offspring), jnp.int32)
+        parent_n = jnp.ones((fam, 2), jnp.int32)
+        if self.accumulate:  # the fresh value joins the mean of the parent's earlier evaluations
+            old_n = state.counts[state.pairs]
+            parent_n = old_n + 1
+            parent_fit = (state.fitness[state.pairs] * old_n + parent_fit) / parent_n
         keys = jax.random.split(key, fam)
 
-        def select(pair, members_kids, fit_kids, fit_parents, k):
+        def select(pair, members_kids, fit_kids, fit_parents, n_kids_, n_parents, k):
             parents = _take(state.population, pair)
             members = jax.tree.map(lambda a, b: jnp.concatenate([a, b], 0), members_kids, parents)
             fit = jnp.concatenate([fit_kids, fit_parents], 0)  # [C + 2]
+            n = jnp.concatenate([n_kids_, n_parents], 0)
             best = jnp.argmax(fit)
             rest = jnp.arange(fit.shape[0]) != best
             w = self.roulette_weights(fit, rest, params)
             roulette = jax.random.categorical(k, jnp.where(rest, jnp.log(w), -jnp.inf))
             chosen = jnp.stack([best, roulette])
-            return _take(members, chosen), fit[chosen]
+            return _take(members, chosen), fit[chosen], n[chosen]
 
-        survivors, surv_fit = jax.vmap(select)(state.pairs, kids, kid_fit, parent_fit, keys)
+        survivors, surv_fit, surv_n = jax.vmap(select)(state.pairs, kids, kid_fit, parent_fit, kid_n, parent_n, keys)
         idx = state.pairs.reshape(-1)
         population = jax.tree.map(lambda p, s: p.at[idx].set(s.reshape((-1,) + s.shape[2:])),
                                   state.population, survivors)
         fit = state.fitness.at[idx].set(surv_fit.reshape(-1))
+        extra = {"counts": state.counts.at[idx].set(surv_n.reshape(-1))} if self.accumulate else {}
         state = dataclasses.replace(state, population=population, fitness=fit, generation=state.generation + 1,
-                                    evaluations=state.evaluations + self.num_children)
+                                    evaluations=state.evaluations + self.num_children, **extra)
         return state, MGGMetrics(best_fitness=jnp.max(fit), mean_fitness=jnp.mean(fit),
                                  generation=state.generation, evaluations=state.evaluations)
 
@@ -231,4 +261,4 @@ def gaussian_variation(sigma: float = 0.1, crossover: bool = True) -> Variation:
     return variation
 
 
-__all__ = ["MGG", "MGGParams", "MGGState", "MGGMetrics", "ROULETTES", "gaussian_variation"]
+__all__ = ["MGG", "MGGParams", "MGGState", "AccumulatedMGGState", "MGGMetrics", "ROULETTES", "gaussian_variation"]

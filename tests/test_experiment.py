@@ -250,6 +250,29 @@ def test_no_recompilation_after_the_first_chunk(tmp_path):
     assert exp._chunks[2]._cache_size() == 1
 
 
+def test_accumulated_fitness_is_checkpointed_and_restored(tmp_path):
+    """``mgg.accumulate``: a run's checkpoint keeps each individual's evaluation count beside its fitness, and
+    a resumed run reads both back (a run without it keeps the checkpoints it always had: tests/test_mgg.py)."""
+    from mjx_hexapod import cli, pipeline
+    from mjx_hexapod.config import override
+    from mjx_hexapod.mgg import AccumulatedMGGState
+    from mjx_hexapod.store import RunStore
+
+    cfg = override(cli.preset_config("smoke"), {"experiment.generations": 2, "mgg.families": 2,
+                                                 "mgg.accumulate": True, "experiment.generalisation_terrains": 0})
+    exp = pipeline.Experiment.create(tmp_path / "run", cfg, "native", progress=False, log=lambda *a: None,
+                                     tasks=("source",))
+    exp._run_task("source", pipeline._Progress(2, False, cfg), 0)
+    exp.store.wait()
+    mgg = exp.states["source"].mgg
+    assert isinstance(mgg, AccumulatedMGGState) and int(np.asarray(mgg.counts).max()) >= 2  # a parent survived
+    again = pipeline.Experiment(RunStore.open(tmp_path / "run"), "native", progress=False, log=lambda *a: None)
+    again.restore()
+    back = again.states["source"].mgg
+    np.testing.assert_array_equal(np.asarray(back.counts), np.asarray(mgg.counts))
+    np.testing.assert_array_equal(np.asarray(back.fitness), np.asarray(mgg.fitness))
+
+
 def test_a_sigint_after_the_shared_stop_check_stops_at_the_next_chunk(tmp_path, monkeypatch):
     """The processes decide to stop on the flag they share after a chunk (``parallel.any_process``); a SIGINT
     that sets this process's flag just after that check (while the metrics row and the checkpoint are

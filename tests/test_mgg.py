@@ -8,7 +8,7 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
-from mjx_hexapod.mgg import MGG, gaussian_variation
+from mjx_hexapod.mgg import MGG, MGGState, gaussian_variation
 
 DIM = 8
 
@@ -180,3 +180,60 @@ def test_reevaluated_parents_are_scored_on_the_fresh_values():
     for k, best in ((0, 5.0), (1, 6.0)):  # each family's best is the parent whose fresh value is highest
         assert best in fit[np.asarray(state.pairs[k])]
     assert int(new.evaluations) == 6 + 8 and float(metrics.best_fitness) == 100.0  # untouched members keep theirs
+
+
+def test_accumulated_fitness_is_the_mean_of_every_evaluation_an_individual_had():
+    """accumulate: against a reference that keeps every evaluation of every individual by identity (a genome
+    is a unique number; children are fresh random numbers), over 30 generations with noisy fitness and
+    K < P / 2 (some individuals wait a generation): each stored fitness is the mean of its individual's
+    evaluations and ``counts`` their number; the evaluations counted are those without accumulation."""
+    def fresh_id(key, a, b, params):
+        return jax.random.uniform(key, minval=1.0, maxval=2.0)  # never an initial id (0..P-1)
+
+    p, c, k = 8, 3, 3
+    strategy = MGG(population_size=p, num_offspring=c, num_families=k, variation=fresh_id,
+                   reevaluate_parents=True, accumulate=True, roulette_floor=-10.0)
+    params = strategy.default_params
+    ids = jnp.arange(p, dtype=jnp.float32)
+    rng = np.random.default_rng(0)
+    fit0 = rng.normal(size=p).astype(np.float32)
+    state = strategy.init(None, ids, jnp.asarray(fit0), params)
+    seen = {float(i): [float(f)] for i, f in zip(np.asarray(ids), fit0)}
+    ask, tell = jax.jit(strategy.ask), jax.jit(strategy.tell)
+    for g in range(30):
+        x, state = ask(jax.random.key(2 * g), state, params)
+        f = (np.asarray(x) + rng.normal(size=x.shape[0])).astype(np.float32)  # true value = id, plus noise
+        for i, v in zip(np.asarray(x), f):
+            seen.setdefault(float(i), []).append(float(v))
+        state, _ = tell(jax.random.key(2 * g + 1), x, jnp.asarray(f), state, params)
+        for i, fit, n in zip(np.asarray(state.population), np.asarray(state.fitness), np.asarray(state.counts)):
+            assert n == len(seen[float(i)]), (g, i)
+            np.testing.assert_allclose(fit, np.mean(seen[float(i)], dtype=np.float64), rtol=1e-5, atol=1e-5)
+    assert np.asarray(state.counts).max() > 5  # long survivors were averaged over many draws
+    assert int(state.evaluations) == p + 30 * k * (c + 2)
+
+
+def test_without_accumulation_the_state_has_no_counts_field():
+    """Only an accumulating strategy's state has ``counts``: the state's fields (so its checkpoints, whose
+    tree orbax checks field by field) are those of MGG before the option; and accumulation without
+    re-evaluated parents is refused."""
+    plain = MGG(population_size=4, num_offspring=2, variation=gaussian_variation(), reevaluate_parents=True)
+    s = plain.init(None, jnp.zeros((4, 2)), jnp.zeros(4))
+    assert type(s) is MGGState and [f.name for f in dataclasses.fields(s)] == [
+        "population", "fitness", "pairs", "generation", "evaluations"]
+    x, s = plain.ask(jax.random.key(0), s, plain.default_params)
+    assert type(plain.tell(jax.random.key(1), x, jnp.zeros(x.shape[0]), s, plain.default_params)[0]) is MGGState
+    acc = MGG(population_size=4, num_offspring=2, variation=gaussian_variation(), reevaluate_parents=True,
+              accumulate=True)
+    assert np.asarray(acc.init(None, jnp.zeros((4, 2)), jnp.zeros(4)).counts).tolist() == [1, 1, 1, 1]
+    with pytest.raises(ValueError, match="accumulate=True is not allowed without reevaluate_parents"):
+        MGG(population_size=4, variation=gaussian_variation(), accumulate=True)
+
+
+def test_accumulate_needs_reevaluated_parents_in_the_config():
+    from mjx_hexapod.config import DEFAULT, ConfigError, override
+    from mjx_hexapod.evolution import make_strategy
+
+    assert make_strategy(override(DEFAULT, {"mgg.accumulate": True})).accumulate
+    with pytest.raises(ConfigError, match="mgg.accumulate.*unless mgg.reevaluate is true"):
+        override(DEFAULT, {"mgg.accumulate": True, "mgg.reevaluate": False})
