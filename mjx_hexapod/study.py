@@ -13,6 +13,7 @@ issue that asks for them, each one flag:
 ``vectors``        ``transfer.knowledge=vectors``: motion vectors and phase classes only
 ``tripod``         ``transfer.source=tripod``: the hand-made tripod as knowledge
 ``angle``          ``mgg.angle_rate=0.1``: a Gaussian change of one posture's angles
+``accumulate``     ``mgg.accumulate=true``: a parent's fitness the mean of all its evaluations
 =================  =========================================================
 
 :func:`run_study` runs the chosen conditions one after another into one
@@ -44,6 +45,7 @@ CONDITIONS = {
     "vectors": {"transfer.knowledge": "vectors"},
     "tripod": {"transfer.source": "tripod"},
     "angle": {"mgg.angle_rate": 0.1},
+    "accumulate": {"mgg.accumulate": True},  # not the issue's: the fall-rate lever of docs/design.md
 }
 
 
