@@ -44,7 +44,7 @@ def main(argv=None) -> int:
         for c in conditions:
             cfg = study.condition_config(base, c)
             # every condition's runs split evenly over the processes (the scratch half alone where taken over)
-            for shared in (False, not args.no_share_scratch):
+            for shared in {False, not args.no_share_scratch}:
                 pipeline.check_processes(cfg, cfg.experiment.backend, ("source", "target"), shared,
                                          n=args.num_processes)
         out = cli.start_processes(args) or args.out

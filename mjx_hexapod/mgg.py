@@ -208,32 +208,31 @@ class MGG:
         kid_fit = fitness[:n_kids].reshape(fam, self.num_offspring)
         parent_fit = (fitness[n_kids:].reshape(fam, 2) if self.reevaluate_parents
                       else state.fitness[state.pairs])  # [K, 2]
-        kid_n = jnp.ones((fam, self.num_offspring), jnp.int32)
-        parent_n = jnp.ones((fam, 2), jnp.int32)
         if self.accumulate:  # the fresh value joins the mean of the parent's earlier evaluations
             old_n = state.counts[state.pairs]
-            parent_n = old_n + 1
-            parent_fit = (state.fitness[state.pairs] * old_n + parent_fit) / parent_n
+            parent_fit = (state.fitness[state.pairs] * old_n + parent_fit) / (old_n + 1)
+        family_fit = jnp.concatenate([kid_fit, parent_fit], 1)  # [K, C + 2]: children, then both parents
         keys = jax.random.split(key, fam)
 
-        def select(pair, members_kids, fit_kids, fit_parents, n_kids_, n_parents, k):
+        def select(pair, members_kids, fit, k):
             parents = _take(state.population, pair)
             members = jax.tree.map(lambda a, b: jnp.concatenate([a, b], 0), members_kids, parents)
-            fit = jnp.concatenate([fit_kids, fit_parents], 0)  # [C + 2]
-            n = jnp.concatenate([n_kids_, n_parents], 0)
             best = jnp.argmax(fit)
             rest = jnp.arange(fit.shape[0]) != best
             w = self.roulette_weights(fit, rest, params)
             roulette = jax.random.categorical(k, jnp.where(rest, jnp.log(w), -jnp.inf))
             chosen = jnp.stack([best, roulette])
-            return _take(members, chosen), fit[chosen], n[chosen]
+            return _take(members, chosen), chosen
 
-        survivors, surv_fit, surv_n = jax.vmap(select)(state.pairs, kids, kid_fit, parent_fit, kid_n, parent_n, keys)
+        survivors, chosen = jax.vmap(select)(state.pairs, kids, family_fit, keys)  # chosen [K, 2]
         idx = state.pairs.reshape(-1)
         population = jax.tree.map(lambda p, s: p.at[idx].set(s.reshape((-1,) + s.shape[2:])),
                                   state.population, survivors)
-        fit = state.fitness.at[idx].set(surv_fit.reshape(-1))
-        extra = {"counts": state.counts.at[idx].set(surv_n.reshape(-1))} if self.accumulate else {}
+        fit = state.fitness.at[idx].set(jnp.take_along_axis(family_fit, chosen, 1).reshape(-1))
+        extra = {}
+        if self.accumulate:  # a child enters with its one evaluation, a parent with one more than it had
+            family_n = jnp.concatenate([jnp.ones_like(kid_fit, jnp.int32), old_n + 1], 1)
+            extra["counts"] = state.counts.at[idx].set(jnp.take_along_axis(family_n, chosen, 1).reshape(-1))
         state = dataclasses.replace(state, population=population, fitness=fit, generation=state.generation + 1,
                                     evaluations=state.evaluations + self.num_children, **extra)
         return state, MGGMetrics(best_fitness=jnp.max(fit), mean_fitness=jnp.mean(fit),
