@@ -1,6 +1,7 @@
 """How the validation's choice of each target run's best gait fares on starts it never saw.
 
-    python benchmarks/validation_choice.py runs/gpu-study-full/default [--test-starts 16] [--json OUT.json]
+    python benchmarks/validation_choice.py runs/gpu-study-full/default [--test-starts 16] [--selection-starts N]
+        [--json OUT.json]
 
 Reads the run's final target populations (last checkpoint, read only), simulates the
 ``experiment.validation_candidates`` best of each by GA fitness on the validation's selection starts
@@ -9,7 +10,9 @@ set of ``--test-starts`` starts (key ``fold_in(validation key, 7)``, seen by nei
 validation's scoring set): the GA's best (rank 0), the best mean on the selection starts (the validation),
 and the fewest failed rollouts there (ties broken by the mean). Prints, per choice, the mean fitness on the
 test starts, the failed rollouts and how many gaits fell at least once. Simulates on
-``experiment.validation_backend``.
+``experiment.validation_backend``. ``--selection-starts`` replaces the run's ``validation_starts`` for the
+selection set (its first starts are the validation's own: start ``c`` has key ``fold_in(., c)``), to ask
+whether a longer selection lets the choice by falls find the gaits that fall less.
 """
 
 from __future__ import annotations
@@ -26,6 +29,7 @@ import jax
 import numpy as np
 
 from mjx_hexapod import evaluation, pipeline
+from mjx_hexapod.config import override
 from mjx_hexapod.store import RunStore
 
 
@@ -33,11 +37,16 @@ def main() -> int:
     p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("run_dir", type=Path)
     p.add_argument("--test-starts", type=int, default=16, help="independent starts per chosen gait (default 16)")
+    p.add_argument("--selection-starts", type=int, default=None,
+                   help="starts of the selection set (default: the run's experiment.validation_starts)")
     p.add_argument("--json", type=Path, default=None)
     a = p.parse_args()
     if a.test_starts < 1:
         p.error(f"--test-starts={a.test_starts} is not allowed: 1 or more")
-    exp = pipeline.Experiment(RunStore.open(a.run_dir), "native", progress=False)
+    store = RunStore.open(a.run_dir)
+    if a.selection_starts is not None:  # config.validate range-checks it (experiment.validation_starts)
+        store.config = override(store.config, {"experiment.validation_starts": a.selection_starts})
+    exp = pipeline.Experiment(store, "native", progress=False)
     exp.load_final()
     out = compare(exp, a.test_starts, label=str(a.run_dir))
     if a.json:
@@ -65,7 +74,9 @@ def compare(exp, test_starts: int, label: str = "run") -> dict:
     s = e.seeds
     rollouts = test_starts * cfg.fitness.samples
     out = {"run": label, "backend": task.backend, "candidates": k, "selection_starts": e.validation_starts,
-           "test_starts": test_starts, "rollouts_per_gait": rollouts, "choices": {}}
+           "test_starts": test_starts, "rollouts_per_gait": rollouts,
+           "selection": {"mean": mean.tolist(), "failed": fails.astype(int).tolist()},  # [runs, candidates]
+           "choices": {}}
     for name, rank in choices.items():
         test = c.packed(task, c.pick(rank), test_starts, jax.random.fold_in(key, 7))
         score = test.total.mean(1)

@@ -248,6 +248,13 @@ def test_validation_choice_benchmark_makes_the_validations_choice(smoke_run):
     assert cmp["choices"]["validation_mean"]["rank"] == ranks and cmp["choices"]["ga_best"]["rank"] == [0] * len(ranks)
     assert cmp["choices"]["ga_best"]["differs_from_validation"] == sum(x > 0 for x in ranks)
     assert all(c["rollouts"] == len(ranks) * 2 * exp.config.fitness.samples for c in cmp["choices"].values())
+    # the selection set it keeps: the validation's own selection means; the choice by falls reads from its counts
+    sel = np.asarray(cmp["selection"]["mean"])
+    np.testing.assert_allclose(sel, res["validation"]["target_transfer"]["selection"]
+                               + res["validation"]["target_scratch"]["selection"], rtol=1e-6)
+    failed = np.asarray(cmp["selection"]["failed"])
+    fewest = np.asarray(cmp["choices"]["fewest_failures"]["rank"])
+    assert (failed[np.arange(len(ranks)), fewest] == failed.min(1)).all()
     # the validation's gaits simulated from the test starts (fold 7 of the validation key), as the script does
     key = evaluation.validation_key(exp.config)
     groups, _ = evaluation.validate(exp, key)
