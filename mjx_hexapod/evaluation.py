@@ -168,8 +168,11 @@ def fidelity_checks(groups: dict, experiment, key, other_backend: str | None = N
     final gaits (all groups where there are none).
 
     Every group of a task is simulated from the same starts (one key per task), so each check simulates
-    all groups of a task together, in one call, and splits the result: the numbers are those of one call
-    per group (a gait's starts depend on the key only), with fewer calls of the padded MJX program.
+    all groups of a task together, in one call, and splits the result: a gait's starts depend on the key
+    only, so natively the numbers are those of one call per group, bit for bit. On MJX they are not: its
+    arithmetic depends on the batch's shape in the last bits, which a chaotic rollout can grow into another
+    outcome (docs/performance.md, "Equal only where the devices' batches compile alike"; docs/design.md,
+    "The other backend's look is one draw"), so an MJX check is one draw of that noise.
     """
     cfg = experiment.config
     e = cfg.experiment
