@@ -14,7 +14,8 @@ optimised (``fitness.aggregate``), so runs that optimised different fitnesses ar
 scale. Prints per run and group: mean fitness, failed rollouts, gaits with at least one fall,
 failures by cause; and per look, over both groups, whether the gaits fall on the same starts
 (``shared_starts``: pairs of gaits falling on one start against their number if each gait's falls lay
-on starts of their own, with a permutation p).
+on starts of their own, with a permutation p), and whether the gaits that fall are the fast ones
+(``falls_and_speed``: the mean of the rollouts that did not fail against the fall rate).
 
 With two or more runs it also compares each run with the first, paired by seed and group (the i-th
 gait of one run against the i-th of the other): the exact Wilcoxon signed-rank test
@@ -58,7 +59,7 @@ def score(run_dir: Path, starts: int, terrains: int, key: int = KEY, backend: st
     res = json.loads((run_dir / "results.json").read_text())
     e = cfg.fitness.samples
     seeds = [cfg.experiment.terrain_seed] + [cfg.experiment.terrain_seed + 1000 + i for i in range(terrains)]
-    out = {"run": str(run_dir), "aggregate_optimised": store.config.fitness.aggregate,
+    out = {"run": str(run_dir), "aggregate_optimised": store.config.fitness.aggregate, "worst": cfg.fitness.worst,
            "samples": e, "backend": backend, "starts": starts, "terrain_seeds": seeds, "key": key, "groups": {}}
     best = [res["best_gaits"][group] for group in GROUPS]
     bounds = np.cumsum([0] + [len(g["length"]) for g in best])
@@ -140,6 +141,31 @@ def _per_gait(row: dict, look: str) -> tuple[np.ndarray, np.ndarray]:
     return np.concatenate(rates), np.concatenate(means)
 
 
+def falls_and_speed(row: dict, look: str) -> dict:
+    """Are the gaits that fall the fast ones? Per gait of a row's look (both groups): the fall rate and the
+    mean fitness of the rollouts that did not fail (``upright``: a failed rollout scores ``fitness.worst``,
+    the row's ``worst``, -2 for rows written before it was stored). ``rho``, ``p``: their Spearman
+    correlation; ``upright`` and ``mean`` (all rollouts) of the gaits that never fell and of those that did,
+    with their numbers. A positive rho with a lower ``mean`` for the fallers says the falls come with speed
+    but cost more than the speed gains: the objective prefers the gaits that do not fall, and only the
+    search's few rollouts per evaluation miss them."""
+    worst = float(row.get("worst", -2.0))
+    rates, means = _per_gait(row, look)
+    per = np.concatenate([np.full(len(row["groups"][g][look]["gait_failed"]),
+                                  row["groups"][g][look]["rollouts"] / row["groups"][g][look]["gaits"])
+                          for g in GROUPS])
+    fell = rates * per
+    upright = np.where(fell < per, (means * per - worst * fell) / np.maximum(per - fell, 1), np.nan)
+    ok, falling = rates == 0, (rates > 0) & np.isfinite(upright)
+    rho = spearmanr(upright[np.isfinite(upright)], rates[np.isfinite(upright)]) if np.ptp(rates) else None
+    return {"rho": float(rho.statistic) if rho else float("nan"), "p": float(rho.pvalue) if rho else float("nan"),
+            "fall_free": int(ok.sum()), "falling": int(falling.sum()),
+            "upright": [float(upright[ok].mean()) if ok.any() else float("nan"),
+                        float(upright[falling].mean()) if falling.any() else float("nan")],
+            "mean": [float(means[ok].mean()) if ok.any() else float("nan"),
+                     float(means[falling].mean()) if falling.any() else float("nan")]}
+
+
 def compare(base: dict, other: dict) -> dict:
     """``other`` against ``base`` per look both have: mean per-gait fall rate and fitness of each, the
     difference (other - base) and the exact paired Wilcoxon p of each, paired gait by gait; and the
@@ -210,6 +236,13 @@ def _print_row(row: dict) -> None:
                 print(f"  {group:16s} {name:15s} mean {s['mean_fitness']:.3f}  failed {s['failed']} of "
                       f"{s['rollouts']} ({100 * s['failed'] / s['rollouts']:.1f}%)  gaits with a fall "
                       f"{s['gaits_with_a_fall']} of {s['gaits']}  [{causes or 'none'}]", flush=True)
+    for name in LOOKS:
+        if name in row["groups"][GROUPS[0]]:
+            f = falls_and_speed(row, name)
+            print(f"  both groups      {name:15s} falls and speed: upright mean of the {f['fall_free']} gaits that "
+                  f"never fell {f['upright'][0]:.3f}, of the {f['falling']} that fell {f['upright'][1]:.3f} (Spearman "
+                  f"of upright mean and fall rate {f['rho']:+.2f}, p {f['p']:.3g}); mean with the falls "
+                  f"{f['mean'][0]:.3f} against {f['mean'][1]:.3f}", flush=True)
     for name, s in row.get("shared_starts", {}).items():
         print(f"  both groups      {name:15s} {s['failed']} falls of {s['gaits']} gaits on {s['rollouts']} shared "
               f"starts: {s['pairs']} pairs of gaits fell on the same start, {s['expected']:.1f} expected if each "

@@ -345,6 +345,15 @@ def test_fall_rate_compares_runs_gait_by_gait_with_the_exact_test(tmp_path, monk
     assert c["fitness_diff"] == pytest.approx(np.mean([0.5, 0.2, 0.1, 0.3, 0.05]))
     # Spearman of the fall rates by hand: ranks 4 3 2 5 1 against 2 4.5 4.5 2 2 (ties at their mean rank)
     assert c["fall_rate_rho"] == pytest.approx(-2.5 / np.sqrt(10 * 7.5))
+    # falls and speed: the mean of a gait's rollouts that did not fail, a failed one scoring worst (-2 where the
+    # row does not say): base's gaits (2.0 x 8 + 2 x 4) / 4 = 6.0, 4.56, 3.6, 9.467, 3.029 rank as their falls
+    fs = fr.falls_and_speed(base, "fresh starts")
+    assert fs["rho"] == pytest.approx(1.0) and fs["fall_free"] == 0 and fs["falling"] == 5
+    assert np.isnan(fs["upright"][0]) and fs["upright"][1] == pytest.approx(np.mean([6.0, 4.56, 3.6, 28.4 / 3, 21.2 / 7]))
+    fo = fr.falls_and_speed({**other, "worst": -2.0}, "fresh starts")
+    assert (fo["fall_free"], fo["falling"]) == (3, 2)
+    np.testing.assert_allclose(fo["upright"], [np.mean([2.5, 2.6, 2.45]), (2.3 * 16 + 2) / 15])
+    np.testing.assert_allclose(fo["mean"], [np.mean([2.5, 2.6, 2.45]), 2.3])
     short = row("c", [0, 1, 1, 0, 0], [2.5, 2.3, 2.3, 2.6, 2.45])
     short["groups"][fr.GROUPS[1]]["fresh starts"].update(gait_failed=[0], gait_means=[2.4], gaits=1, rollouts=8)
     with pytest.raises(ValueError, match="do not pair"):
