@@ -16,7 +16,25 @@
    CPU (the slow path anyway): it moves every thread the process has to one
    core, then gives the calling thread its cores back, so threads started
    later (MuJoCo's native rollout pool) still use all of them.
-   ``MJX_HEXAPOD_PIN_XLA=0`` turns it off.
+   ``MJX_HEXAPOD_PIN_XLA=0`` turns it off. That was not enough: XLA sizes
+   its CPU pools by the cores it sees when its CPU client starts. An MJX
+   rough-ground evaluation of 12 random gaits at the quick preset's config
+   (the shape of the other-backend look of a 3-seed native run, ``python
+   experiments/transfer.py --preset quick``, which hung twice so) hung in 3
+   of 3 tries on this 2-core CPU (2026-12-18): with the pools moved onto one
+   core afterwards (this item), with the whole process moved there while it
+   ran, and with ``--xla_cpu_multi_thread_eigen=false``. It finished (35 s)
+   whenever the client had started on one core: under ``taskset -c 0``, or
+   with the process on one core only while the client started.
+   :func:`guard_cpu_client` does the latter, whatever first starts JAX's
+   backends (after ``jax.distributed.initialize`` where there is one): JAX's
+   CPU backend factory runs with every thread on one core, and every thread
+   that existed before gets its cores back, so only the client's own threads
+   stay there and the caller keeps all its cores. The native backend's
+   callback runs on one of those client threads, and MuJoCo's rollout
+   threads start from it, so the callback runs inside :func:`all_cores`: its
+   thread takes the caller's cores for the call (a quick run's generations
+   took over twice as long without it) and goes back to the one core after.
 3. The native backend is a ``jax.pure_callback`` into ``mujoco.rollout``.
    JAX hands the callback its operands as CPU ``jax.Array``s
    (``pure_callback_impl`` ``device_put``s them), and turning them into numpy
@@ -35,6 +53,7 @@
 
 from __future__ import annotations
 
+import contextlib
 import os
 import sys
 import warnings
@@ -87,6 +106,7 @@ def pin_threads(cores: set) -> None:
 
 
 _SERIALISED = False
+_ALL_CORES = None  # the cores of the thread that started the CPU client on one core (guard_cpu_client)
 
 
 def serialise_cpu_pool() -> bool:
@@ -106,6 +126,79 @@ def serialise_cpu_pool() -> bool:
     os.sched_setaffinity(0, cores)  # this (the calling) thread and the threads it starts later
     _SERIALISED = True
     return True
+
+
+def _affinities() -> dict:
+    """``{thread id: its cores}`` of every thread of this process now."""
+    out = {}
+    for tid in os.listdir("/proc/self/task"):
+        try:
+            out[int(tid)] = os.sched_getaffinity(int(tid))
+        except OSError:  # a thread that ended meanwhile
+            pass
+    return out
+
+
+def guard_cpu_client() -> bool:
+    """Make JAX's CPU client start with the process on one core (item 2 of the module docstring).
+
+    Wraps the ``"cpu"`` backend factory of ``jax._src.xla_bridge`` (JAX's own registry; the wrapper calls
+    the original): when it runs, every thread goes to the lowest of the caller's cores, the client starts
+    there (XLA sizes its thread pools for one core), and every thread that existed before gets its cores
+    back. Only with jaxlib 0.10.x on Linux, before the backends have started; a process with one core
+    is left as it is. ``MJX_HEXAPOD_PIN_XLA=0`` turns it off. Returns whether the factory is wrapped."""
+    if os.environ.get("MJX_HEXAPOD_PIN_XLA", "1") == "0" or not needs_guard() or not hasattr(os, "sched_setaffinity") \
+            or not os.path.isdir("/proc/self/task"):
+        return False
+    import dataclasses
+
+    from jax._src import xla_bridge
+
+    reg = getattr(xla_bridge, "_backend_factories", {}).get("cpu")
+    if reg is None or not dataclasses.is_dataclass(reg):
+        return False
+    if getattr(reg.factory, "one_core", False):
+        return True
+    if xla_bridge.backends_are_initialized():
+        return False
+    original = reg.factory
+
+    def factory(*args, **kwargs):
+        global _ALL_CORES
+        cores = os.sched_getaffinity(0)
+        if len(cores) < 2:
+            return original(*args, **kwargs)
+        _ALL_CORES = cores
+        before = _affinities()
+        pin_threads({min(cores)})
+        try:
+            return original(*args, **kwargs)
+        finally:
+            for tid, mine in before.items():
+                try:
+                    os.sched_setaffinity(tid, mine)
+                except OSError:
+                    pass
+
+    factory.one_core = True
+    xla_bridge._backend_factories["cpu"] = dataclasses.replace(reg, factory=factory)
+    return True
+
+
+@contextlib.contextmanager
+def all_cores():
+    """The calling thread on every core of the thread that started the CPU client for the block, and back
+    on its own cores after it (a native rollout called back from one of the client's threads, which
+    :func:`guard_cpu_client` made on one core); nothing where the client did not start so."""
+    if _ALL_CORES is None:
+        yield
+        return
+    mine = os.sched_getaffinity(0)
+    os.sched_setaffinity(0, _ALL_CORES)
+    try:
+        yield
+    finally:
+        os.sched_setaffinity(0, mine)
 
 
 def sync_cpu_dispatch() -> bool:

@@ -33,6 +33,7 @@ from mjx_hexapod.genome import Chromosome
 from mjx_hexapod.operators import init_population
 
 CPU_DISPATCH_INLINE = _xla_guard.sync_cpu_dispatch()  # the native backend's callback must not wait on itself
+CPU_CLIENT_GUARDED = _xla_guard.guard_cpu_client()  # jaxlib 0.10: the CPU client starts on one core (item 2)
 
 
 def resolve_backend(backend: str) -> str:
@@ -197,7 +198,8 @@ def _rollout_native(native: _Native, chromosomes: Chromosome, offsets, config: C
         off = np.broadcast_to(off, lead + off.shape[-2:])
         flat = Chromosome(np.asarray(postures).reshape((-1,) + postures.shape[-2:]), np.asarray(length).reshape(-1))
         q = rollout.start_qpos(native.model.key_qpos[0], np.asarray(off, np.float64).reshape(-1, 3))
-        traj = rollout.rollout_native(native.model, native.datas, flat, q, config, record_qpos)
+        with _xla_guard.all_cores():  # called back on one of XLA's threads: MuJoCo's threads start from it
+            traj = rollout.rollout_native(native.model, native.datas, flat, q, config, record_qpos)
         return jax.tree.map(lambda x: x.reshape(lead + (b,) + x.shape[1:]), traj)
 
     return jax.pure_callback(host, shapes, chromosomes.postures, chromosomes.length, offsets,

@@ -105,3 +105,86 @@ def test_under_xdist_every_thread_of_a_worker_runs_on_the_worker_s_core():
         except OSError:  # a thread that ended meanwhile
             pass
     assert cores == {PINNED_CORE}, f"threads on cores {sorted(cores)}"
+
+
+CLIENT_THREADS = textwrap.dedent("""
+    import json, os
+    os.sched_setaffinity(0, set(range(os.cpu_count())))  # the worker is pinned to one core; this child takes all
+    import mjx_hexapod.task as task
+    import jax.numpy as jnp
+    before = set(os.listdir("/proc/self/task"))
+    float(jnp.sum(jnp.arange(10.0)))  # the CPU client starts here
+    new = {}
+    for tid in set(os.listdir("/proc/self/task")) - before:
+        try:
+            new[tid] = [open(f"/proc/self/task/{tid}/comm").read().strip(), sorted(os.sched_getaffinity(int(tid)))]
+        except OSError:
+            pass
+    print(json.dumps({"guarded": task.CPU_CLIENT_GUARDED, "caller": sorted(os.sched_getaffinity(0)),
+                      "threads": list(new.values())}), flush=True)
+""")
+
+
+def test_the_cpu_client_starts_on_one_core_and_the_caller_keeps_its_cores():
+    """``_xla_guard.guard_cpu_client`` (jaxlib 0.10.x): whatever starts JAX's CPU client, the client's
+    threads are made on one core (XLA sizes its pools for one: one Eigen thread) and stay there, while
+    the calling thread keeps every core for MuJoCo's native rollouts. Without it an MJX evaluation of the
+    quick preset's other-backend look hung in 3 of 3 tries on a 2-core CPU (the slow test below)."""
+    import json
+
+    from mjx_hexapod import _xla_guard
+
+    if not _xla_guard.needs_guard() or (os.cpu_count() or 1) < 2 or not hasattr(os, "sched_setaffinity"):
+        pytest.skip("jaxlib 0.10.x on Linux with two cores or more only")
+    p = _run(CLIENT_THREADS, env={}, timeout=120)
+    assert p.returncode == 0, p.stderr[-2000:]
+    out = json.loads(p.stdout.strip().splitlines()[-1])
+    assert out["guarded"] and out["caller"] == list(range(os.cpu_count())), out
+    assert out["threads"] and all(cores == [0] for _, cores in out["threads"]), out
+    assert sum(name.startswith("tf_XLAEigen") for name, _ in out["threads"]) == 1, out
+
+
+def test_a_native_callback_takes_every_core_for_its_rollouts(monkeypatch):
+    """``_xla_guard.all_cores``: the native backend's callback runs on one of the CPU client's threads, made on
+    one core; for the rollout its thread takes the cores of the thread that started the client (MuJoCo's
+    rollout threads start from it) and gets its one core back after, also when the rollout raises; where the
+    client did not start on one core, nothing changes."""
+    from mjx_hexapod import _xla_guard
+
+    calls = []
+    monkeypatch.setattr(os, "sched_getaffinity", lambda pid: {0})
+    monkeypatch.setattr(os, "sched_setaffinity", lambda pid, cores: calls.append((pid, cores)))
+    monkeypatch.setattr(_xla_guard, "_ALL_CORES", None)
+    with _xla_guard.all_cores():
+        calls.append("rollout")
+    assert calls == ["rollout"]
+    calls.clear()
+    monkeypatch.setattr(_xla_guard, "_ALL_CORES", {0, 1, 2})
+    with pytest.raises(RuntimeError):
+        with _xla_guard.all_cores():
+            calls.append("rollout")
+            raise RuntimeError("inside")
+    assert calls == [(0, {0, 1, 2}), "rollout", (0, {0})]
+
+
+HANG_SHAPE = textwrap.dedent("""
+    import os, sys
+    os.sched_setaffinity(0, set(range(os.cpu_count())))
+    import mjx_hexapod
+    import jax, numpy as np
+    from mjx_hexapod import cli
+    from mjx_hexapod.task import HexapodTask
+    task = HexapodTask("rough", 0, cli.preset_config("quick"), "mjx")
+    f = task.evaluate(task.random(jax.random.key(0), 12), jax.random.key(1))
+    print("done", np.asarray(f.total)[:3], flush=True)
+""")
+
+
+@pytest.mark.slow
+def test_the_quick_runs_mjx_look_finishes_on_two_cores():
+    """The program that hung (an MJX rough-ground evaluation of 12 gaits at the quick preset's config, the
+    other-backend look of a 3-seed native run) in a process with every core: finishes (about 35 s here)."""
+    if (os.cpu_count() or 1) < 2:
+        pytest.skip("needs two cores")
+    out = _run(HANG_SHAPE, env={}, timeout=400).stdout
+    assert "done" in out, out
