@@ -17,15 +17,16 @@
    core, then gives the calling thread its cores back, so threads started
    later (MuJoCo's native rollout pool) still use all of them.
    ``MJX_HEXAPOD_PIN_XLA=0`` turns it off. That was not enough: XLA sizes
-   its CPU pools by the cores it sees when its CPU client starts. An MJX
-   rough-ground evaluation of 12 random gaits at the quick preset's config
-   (the shape of the other-backend look of a 3-seed native run, ``python
-   experiments/transfer.py --preset quick``, which hung twice so) hung in 3
-   of 3 tries on this 2-core CPU (2026-12-18): with the pools moved onto one
-   core afterwards (this item), with the whole process moved there while it
-   ran, and with ``--xla_cpu_multi_thread_eigen=false``. It finished (35 s)
-   whenever the client had started on one core: under ``taskset -c 0``, or
-   with the process on one core only while the client started.
+   its CPU pools by the cores it sees when its CPU client starts. On this
+   2-core CPU (2026-12-18) ``python experiments/transfer.py --preset quick``
+   hung in its MJX look (the other-backend check of a native run) in 2 of 2
+   tries: once with this item's pinning alone, once with the whole process
+   also moved to one core for each MJX call. That look's program alone (an
+   MJX rough-ground evaluation of 12 gaits at the quick config) hung in 2 of
+   2 tries with the whole process on one core for the call, once of them with
+   ``--xla_cpu_multi_thread_eigen=false`` as well. It finished (30-38 s)
+   every time the client had started on one core: under ``taskset -c 0``,
+   or with the process on one core only while the client started (5 tries).
    :func:`guard_cpu_client` does the latter, whatever first starts JAX's
    backends (after ``jax.distributed.initialize`` where there is one): JAX's
    CPU backend factory runs with every thread on one core, and every thread

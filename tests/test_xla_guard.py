@@ -129,7 +129,7 @@ def test_the_cpu_client_starts_on_one_core_and_the_caller_keeps_its_cores():
     """``_xla_guard.guard_cpu_client`` (jaxlib 0.10.x): whatever starts JAX's CPU client, the client's
     threads are made on one core (XLA sizes its pools for one: one Eigen thread) and stay there, while
     the calling thread keeps every core for MuJoCo's native rollouts. Without it an MJX evaluation of the
-    quick preset's other-backend look hung in 3 of 3 tries on a 2-core CPU (the slow test below)."""
+    quick preset's other-backend look hung in 2 of 2 tries on a 2-core CPU (the slow test below)."""
     import json
 
     from mjx_hexapod import _xla_guard
