@@ -150,11 +150,11 @@ def falls_and_speed(row: dict, look: str) -> dict:
     but cost more than the speed gains: the objective prefers the gaits that do not fall, and only the
     search's few rollouts per evaluation miss them."""
     worst = float(row.get("worst", -2.0))
-    rates, means = _per_gait(row, look)
-    per = np.concatenate([np.full(len(row["groups"][g][look]["gait_failed"]),
-                                  row["groups"][g][look]["rollouts"] / row["groups"][g][look]["gaits"])
-                          for g in GROUPS])
-    fell = rates * per
+    looks = [row["groups"][g][look] for g in GROUPS]
+    fell = np.concatenate([s["gait_failed"] for s in looks]).astype(float)
+    per = np.concatenate([np.full(s["gaits"], s["rollouts"] / s["gaits"]) for s in looks])  # rollouts a gait
+    means = np.concatenate([s["gait_means"] for s in looks]).astype(float)
+    rates = fell / per
     upright = np.where(fell < per, (means * per - worst * fell) / np.maximum(per - fell, 1), np.nan)
     ok, falling = rates == 0, (rates > 0) & np.isfinite(upright)
     rho = spearmanr(upright[np.isfinite(upright)], rates[np.isfinite(upright)]) if np.ptp(rates) else None

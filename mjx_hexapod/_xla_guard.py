@@ -96,14 +96,19 @@ def apply() -> bool:
     return True
 
 
+def _set_cores(tid: int, cores: set) -> None:
+    """Thread ``tid`` onto ``cores``; a thread that ended meanwhile is skipped."""
+    try:
+        os.sched_setaffinity(tid, cores)
+    except OSError:
+        pass
+
+
 def pin_threads(cores: set) -> None:
     """Move every thread this process has now to ``cores`` (Linux); threads started later inherit their
     starter's cores. A thread that ended meanwhile is skipped."""
     for tid in os.listdir("/proc/self/task"):
-        try:
-            os.sched_setaffinity(int(tid), cores)
-        except OSError:
-            pass
+        _set_cores(int(tid), cores)
 
 
 _SERIALISED = False
@@ -176,10 +181,7 @@ def guard_cpu_client() -> bool:
             return original(*args, **kwargs)
         finally:
             for tid, mine in before.items():
-                try:
-                    os.sched_setaffinity(tid, mine)
-                except OSError:
-                    pass
+                _set_cores(tid, mine)
 
     factory.one_core = True
     xla_bridge._backend_factories["cpu"] = dataclasses.replace(reg, factory=factory)
