@@ -47,7 +47,8 @@ class RobotConfig:
     joint_damping: float = F(0.15, "joint damping [N m s/rad]")
     armature: float = F(0.002, "joint armature (rotor inertia) [kg m^2]")
     max_torque: float = F(3.0, "servo torque limit [N m]")
-    friction: float = F(1.0, "foot sliding friction coefficient")
+    friction: float = F(1.0, "foot sliding friction coefficient on the floor and the blocks (the feet take "
+                                 "priority, so values under the ground's 1 apply too)")
     contact_solref: tuple = F((0.02, 1.0), "contact solref (time constant [s], damping ratio); 4 timesteps, "
                                            "see docs/design.md")
 

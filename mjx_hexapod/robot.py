@@ -57,7 +57,7 @@ def _leg_xml(i: int, config: Config) -> str:
             <joint name="leg{n}_j3" axis="0 1 0" range="{lo3:g} {hi3:g}"/>
             <geom type="capsule" fromto="0 0 0 {r.l3:.6g} 0 0" size="0.006" {seg}/>
             <geom name="foot{n}_geom" type="sphere" pos="{r.l3:.6g} 0 0" size="{r.foot_radius:.6g}"
-                  mass="{r.foot_mass:.6g}" {_collider(i)} friction="{r.friction:.6g} 0.01 0.001" rgba="0.9 0.3 0.2 1"/>
+                  mass="{r.foot_mass:.6g}" {_collider(i)} priority="1" friction="{r.friction:.6g} 0.01 0.001" rgba="0.9 0.3 0.2 1"/>
             <site name="foot{n}" pos="{r.l3:.6g} 0 0" size="0.004"/>
           </body>
         </body>

@@ -82,3 +82,37 @@ def test_window_wraps_periodically_over_tiles():
     np.testing.assert_allclose(pos[2, :2] - pos[0, :2], [0, -span], atol=1e-5)
     np.testing.assert_array_equal(np.asarray(half[0]), np.asarray(half[1]))
     assert pos[3, 2] < 0  # beyond the tiles: no block (1 m under the floor)
+
+
+def test_foot_friction_is_the_configs_on_floor_and_blocks():
+    """``robot.friction`` sets a foot's sliding friction on the floor and the blocks, below 1 as well: the
+    feet take priority (MuJoCo otherwise takes the larger of the two geoms' frictions, the ground's 1)."""
+    m0, d0 = settled_on_a_block()
+    cfg = mh.config.override(mh.DEFAULT, {"robot.friction": 0.6})
+    name = lambda mm, g: mm.geom(int(g)).name
+    m = mh.make_model("rough", config=cfg)
+    d = mujoco.MjData(m)
+    d.qpos[:] = d0.qpos
+    mujoco.mj_forward(m, d)
+    native = {}
+    for c in d.contact[: d.ncon]:
+        names = {name(m, c.geom1), name(m, c.geom2)}
+        native[frozenset(names)] = c.friction[0]
+    feet = {k: f for k, f in native.items() if any(n.startswith("foot") for n in k)}
+    assert any(any(n.startswith("block") for n in k) for k in feet) and any("floor" in k for k in feet)
+    np.testing.assert_allclose(list(feet.values()), 0.6)
+    np.testing.assert_allclose([f for k, f in native.items() if k not in feet], 1.0)  # belly spheres: the ground's
+
+    w = mh.make_model("rough", window=True, config=cfg)
+    mx = rollout.put_model(w)
+    ground = rollout.ground_for(w, terrain.block_table(0, cfg))
+    dx = mjx.make_data(mx).replace(qpos=jnp.asarray(d.qpos, jnp.float32))
+    dx = mjx.kinematics(mx, dx)
+    dx = jax.jit(mjx.forward)(rollout._place_proxies(mx, ground, dx, cfg), dx)
+    c = dx._impl.contact
+    hit = np.asarray(c.dist) < 1e-9
+    fric, geom = np.asarray(c.friction)[hit, 0], np.asarray(c.geom)[hit]
+    foot = np.array([name(w, a).startswith("foot") or name(w, b).startswith("foot") for a, b in geom])
+    assert foot.sum() == len(feet)
+    np.testing.assert_allclose(fric[foot], 0.6, rtol=1e-6)
+    np.testing.assert_allclose(fric[~foot], 1.0, rtol=1e-6)
