@@ -15,7 +15,13 @@ scale. Prints per run and group: mean fitness, failed rollouts, gaits with at le
 failures by cause; and per look, over both groups, whether the gaits fall on the same starts
 (``shared_starts``: pairs of gaits falling on one start against their number if each gait's falls lay
 on starts of their own, with a permutation p), and whether the gaits that fall are the fast ones
-(``falls_and_speed``: the mean of the rollouts that did not fail against the fall rate).
+(``falls_and_speed``: the mean of the rollouts that did not fail against the fall rate), and how the
+fallen rollouts went over (``fall_axes``: backward, forward or sideways, when the tilt began and how long
+it took to turn upside down).
+
+``--physics '{"robot.kp": 6.0}'`` simulates the same gaits with config fields changed (the run's config
+otherwise), to ask how much of the falling a physical setting makes, gait by gait against the run's own
+physics (two ``--json`` files compared as below).
 
 With two or more runs it also compares each run with the first, paired by seed and group (the i-th
 gait of one run against the i-th of the other): the exact Wilcoxon signed-rank test
@@ -53,25 +59,28 @@ LOOKS = ("fresh starts", "unseen terrains")
 KEY = 20261216  # one set of starts for every run compared
 
 
-def score(run_dir: Path, starts: int, terrains: int, key: int = KEY, backend: str = "native") -> dict:
+def score(run_dir: Path, starts: int, terrains: int, key: int = KEY, backend: str = "native",
+          physics: dict | None = None) -> dict:
     store = RunStore.open(run_dir)
-    cfg = override(store.config, {"fitness.aggregate": "mean"})
+    cfg = override(store.config, {"fitness.aggregate": "mean", **(physics or {})})
     res = json.loads((run_dir / "results.json").read_text())
     e = cfg.fitness.samples
     seeds = [cfg.experiment.terrain_seed] + [cfg.experiment.terrain_seed + 1000 + i for i in range(terrains)]
     out = {"run": str(run_dir), "aggregate_optimised": store.config.fitness.aggregate, "worst": cfg.fitness.worst,
-           "samples": e, "backend": backend, "starts": starts, "terrain_seeds": seeds, "key": key, "groups": {}}
+           "samples": e, "backend": backend, "starts": starts, "terrain_seeds": seeds, "key": key,
+           "physics": dict(physics or {}), "groups": {}}
     best = [res["best_gaits"][group] for group in GROUPS]
     bounds = np.cumsum([0] + [len(g["length"]) for g in best])
     # both groups in one call a terrain: every gait of a call starts from the same starts (common random numbers)
     gaits = Chromosome(np.concatenate([np.asarray(g["postures"], np.float32) for g in best]),
                        np.concatenate([np.asarray(g["length"], np.int32) for g in best]))
-    per_terrain = []  # per terrain: per-rollout Fitness [gaits, rollouts] on the host
+    per_terrain, quats = [], []  # per terrain: per-rollout Fitness [gaits, rollouts], torso quaternions
     for i, seed in enumerate(seeds):
         task = HexapodTask("rough", seed, cfg, backend=backend)
         n = starts * e if i == 0 else starts
-        _, per = task.trajectories(gaits, jax.random.fold_in(jax.random.key(key), i), samples=n, perturb=True)
+        traj, per = task.trajectories(gaits, jax.random.fold_in(jax.random.key(key), i), samples=n, perturb=True)
         per_terrain.append(jax.tree.map(np.asarray, per))
+        quats.append(np.asarray(traj.body_quat))
     for gi, (group, g) in enumerate(zip(GROUPS, best)):
         sl = slice(bounds[gi], bounds[gi + 1])  # this group's gaits
         rows = {}
@@ -92,6 +101,44 @@ def score(run_dir: Path, starts: int, terrains: int, key: int = KEY, backend: st
     out["shared_starts"] = {
         name: shared_starts(np.concatenate([p.failures for p in pts], -1), [p.failures.shape[-1] for p in pts])
         for name, pts in zip(LOOKS, (per_terrain[:1], per_terrain[1:])) if pts}
+    frame = cfg.control.timestep * cfg.control.record_every
+    out["how"] = {name: fall_axes(np.concatenate(q, 1), np.concatenate([p.fallen for p in pts], -1), frame)
+                  for name, q, pts in zip(LOOKS, (quats[:1], quats[1:]), (per_terrain[:1], per_terrain[1:])) if pts}
+    return out
+
+
+def fall_axes(body_quat, fallen, frame: float, onset_deg: float = 30.0) -> dict:
+    """How fallen rollouts went over. ``body_quat [..., frames, 4]`` (w, x, y, z) of the walk's recorded
+    frames, ``fallen [...]``, ``frame`` seconds between frames. For each fallen rollout, at the first frame
+    where the torso tilts more than ``onset_deg`` from upright (the onset): the torso's up vector in its own
+    heading frame (heading = the torso's x axis projected on the ground, the walking direction) says
+    ``backward`` (the nose rose: the top leans back), ``forward`` (nose down) or ``sideways`` (more roll
+    than pitch). Returns the counts, the onset's time into the walk and the time from the onset to upside
+    down (``[min, quartiles, max]`` in seconds), and the median ``lean``: |lateral| / |fore-aft| component
+    of the up vector at the onset."""
+    q = np.asarray(body_quat, float)
+    f = np.asarray(fallen, bool)
+    q = q[f]  # [falls, frames, 4]
+    out = {"fallen": int(f.sum()), "backward": 0, "forward": 0, "sideways": 0}
+    if not len(q):
+        return out
+    w, x, y, z = np.moveaxis(q, -1, 0)
+    up = np.stack([2 * (x * z + w * y), 2 * (y * z - w * x), 1 - 2 * (x * x + y * y)], -1)
+    heading = np.arctan2(2 * (x * y + w * z), 1 - 2 * (y * y + z * z))
+    tilted = up[..., 2] < np.cos(np.radians(onset_deg))
+    inverted = up[..., 2] < 0.0
+    i = np.arange(len(q))
+    onset = np.argmax(tilted, -1)  # a fallen rollout is inverted somewhere, so tilted there or before
+    c, s = np.cos(heading[i, onset]), np.sin(heading[i, onset])
+    fore = c * up[i, onset, 0] + s * up[i, onset, 1]
+    lateral = -s * up[i, onset, 0] + c * up[i, onset, 1]
+    side = np.abs(lateral) > np.abs(fore)
+    out.update(backward=int((~side & (fore < 0)).sum()), forward=int((~side & (fore >= 0)).sum()),
+               sideways=int(side.sum()))
+    quart = lambda v: np.percentile(v, [0, 25, 50, 75, 100]).round(3).tolist()
+    out["onset_s"] = quart(onset * frame)
+    out["to_inverted_s"] = quart((np.argmax(inverted, -1) - onset) * frame)
+    out["lean"] = float(np.median(np.abs(lateral) / np.maximum(np.abs(fore), 1e-9)))
     return out
 
 
@@ -195,8 +242,17 @@ def main() -> int:
     p.add_argument("--key", type=int, default=KEY, help=f"seed of the starts, the same for every run ({KEY})")
     p.add_argument("--backend", choices=("native", "mjx"), default="native",
                    help="simulator of every rollout (native: mujoco.rollout, the reference)")
+    p.add_argument("--physics", type=json.loads, default=None, metavar="JSON",
+                   help='config fields to simulate with instead of the run\'s, e.g. \'{"robot.kp": 6.0}\'')
     p.add_argument("--json", type=Path, default=None)
     a = p.parse_args()
+    if a.physics is not None and not isinstance(a.physics, dict):
+        p.error(f"--physics={a.physics!r} is not allowed: a JSON object of config fields, e.g. '{{\"robot.kp\": 6.0}}'")
+    if a.physics:
+        try:
+            override(mjx_hexapod.DEFAULT, a.physics)
+        except Exception as err:  # ConfigError (a bad value) or an unknown field
+            p.error(f"--physics: {err}")
     if a.starts < 1:
         p.error(f"--starts={a.starts} is not allowed: 1 or more")
     if a.terrains < 0:
@@ -207,12 +263,14 @@ def main() -> int:
     rows = []
     for r in a.runs:
         t = time.time()
-        kept = json.loads(r.read_text()) if r.suffix == ".json" else [score(r, a.starts, a.terrains, a.key, a.backend)]
+        kept = json.loads(r.read_text()) if r.suffix == ".json" else [score(r, a.starts, a.terrains, a.key, a.backend,
+                                                                                    a.physics)]
         for row in kept:
             rows.append(row)
             how = f"read from {r}" if r.suffix == ".json" else f"{time.time() - t:.0f} s"
-            print(f"{row['run']} (optimised {row['aggregate_optimised']}, {row.get('backend', 'native')}, key {row['key']}, "
-                  f"{how}):", flush=True)
+            phys = f", physics {row['physics']}" if row.get("physics") else ""
+            print(f"{row['run']} (optimised {row['aggregate_optimised']}, {row.get('backend', 'native')}, key {row['key']}"
+                  f"{phys}, {how}):", flush=True)
             _print_row(row)
     for row in rows[1:]:
         print(f"{row['run']} against {rows[0]['run']} (paired by seed and group, exact Wilcoxon):", flush=True)
@@ -248,6 +306,13 @@ def _print_row(row: dict) -> None:
               f"starts: {s['pairs']} pairs of gaits fell on the same start, {s['expected']:.1f} expected if each "
               f"gait fell on starts of its own (x{s['ratio']:.2f}, p {s['p']:.4f}); starts by gaits falling "
               f"{s['gaits_falling']}", flush=True)
+    for name, h in row.get("how", {}).items():
+        if h["fallen"]:
+            print(f"  both groups      {name:15s} how they fell: backward {h['backward']}, forward {h['forward']}, "
+                  f"sideways {h['sideways']} of {h['fallen']}; tilt past 30 deg at {h['onset_s'][2]:.2f} s into the "
+                  f"walk (median; {h['onset_s'][0]:.2f}-{h['onset_s'][4]:.2f}), upside down "
+                  f"{h['to_inverted_s'][2]:.2f} s later (median; {h['to_inverted_s'][0]:.2f}-{h['to_inverted_s'][4]:.2f})",
+                  flush=True)
 
 
 if __name__ == "__main__":

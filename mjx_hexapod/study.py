@@ -14,6 +14,7 @@ issue that asks for them, each one flag:
 ``tripod``         ``transfer.source=tripod``: the hand-made tripod as knowledge
 ``angle``          ``mgg.angle_rate=0.1``: a Gaussian change of one posture's angles
 ``accumulate``     ``mgg.accumulate=true``: a parent's fitness the mean of all its evaluations
+``torque1.5``      ``robot.max_torque=1.5``: servos half as strong (3.0 N m by default)
 =================  =========================================================
 
 :func:`run_study` runs the chosen conditions one after another into one
@@ -46,6 +47,7 @@ CONDITIONS = {
     "tripod": {"transfer.source": "tripod"},
     "angle": {"mgg.angle_rate": 0.1},
     "accumulate": {"mgg.accumulate": True},  # not the issue's: the fall-rate lever of docs/design.md
+    "torque1.5": {"robot.max_torque": 1.5},  # not the issue's: fewer backward flips (docs/design.md)
 }
 
 

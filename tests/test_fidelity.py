@@ -320,6 +320,43 @@ def test_fall_rate_benchmark_scores_every_run_alike(smoke_run, tmp_path):
     np.testing.assert_allclose(fresh["gait_means"], np.asarray(fit.total), atol=1e-4)
     assert fresh["failed"] == int(np.asarray(fit.failures).sum()) and fresh["rollouts"] == len(g["length"]) * e
     assert a["groups"]["target_transfer"]["unseen terrains"]["rollouts"] == len(g["length"])
+    # --physics: the same gaits and starts, simulated with the config fields given
+    soft = fr.score(out, 1, 0, physics={"robot.kp": 4.0})
+    assert soft["physics"] == {"robot.kp": 4.0} and "unseen terrains" not in soft["groups"]["target_transfer"]
+    task = HexapodTask("rough", cfg.experiment.terrain_seed, override(cfg, {"robot.kp": 4.0}), backend="native")
+    fit = task.evaluate(gaits, jax.random.fold_in(jax.random.key(fr.KEY), 0), samples=e, perturb=True)
+    np.testing.assert_allclose(soft["groups"]["target_transfer"]["fresh starts"]["gait_means"], np.asarray(fit.total),
+                               atol=1e-4)
+    assert set(soft["how"]) == {"fresh starts"}
+
+
+def test_fall_axes_on_hand_made_tumbles():
+    """``fall_rate.fall_axes``: rollouts turned over about the torso's own axes, at several headings, are
+    told apart (nose up = backward, nose down = forward, roll = sideways), with the onset at the first frame
+    past 30 degrees and the time from there to upside down; rollouts that did not fall are left out."""
+    from scipy.spatial.transform import Rotation
+
+    fr = _benchmark("fall_rate")
+    frames = 21  # 0.05 s apart; the tumble starts at frame 5 and turns 180 degrees by frame 15
+
+    def tumble(yaw, axis, sign):
+        angle = np.clip((np.arange(frames) - 5) / 10, 0, 1) * 179.0 * sign
+        eul = np.zeros((frames, 3))
+        eul[:, 0] = yaw
+        eul[:, {"pitch": 1, "roll": 2}[axis]] = angle
+        xyzw = Rotation.from_euler("ZYX", eul, degrees=True).as_quat()
+        return xyzw[:, [3, 0, 1, 2]]
+
+    # scipy's pitch (about the body y axis) is positive nose down
+    quats = np.stack([tumble(0, "pitch", -1), tumble(120, "pitch", -1), tumble(-60, "pitch", 1),
+                      tumble(45, "roll", 1), tumble(200, "roll", -1), tumble(0, "pitch", -1)])
+    fallen = np.array([True, True, True, True, True, False])
+    h = fr.fall_axes(quats, fallen, 0.05)
+    assert (h["fallen"], h["backward"], h["forward"], h["sideways"]) == (5, 2, 1, 2)
+    # past 30 degrees: 179 (k - 5) / 10 > 30 first at k = 7; past 90 (upside down) first at k = 11
+    assert h["onset_s"] == [0.35] * 5 and h["to_inverted_s"] == [0.2] * 5
+    assert fr.fall_axes(quats[:1], np.array([False]), 0.05) == {"fallen": 0, "backward": 0, "forward": 0,
+                                                                 "sideways": 0}
 
 
 def test_fall_rate_compares_runs_gait_by_gait_with_the_exact_test(tmp_path, monkeypatch, capsys):
