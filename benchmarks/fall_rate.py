@@ -96,7 +96,8 @@ def score(run_dir: Path, starts: int, terrains: int, key: int = KEY, backend: st
                 "gaits_with_a_fall": int((fails.sum(-1) > 0).sum()), "gaits": int(fails.shape[0]),
                 "causes": {c: int(sum(getattr(p, c)[sl].sum() for p in pts)) for c in CAUSES},
             }
-        out["groups"][group] = {"reported_fitness": g["fitness"], **rows}
+        # reported: the validated score; a run that did not validate reports its GA fitness
+        out["groups"][group] = {"reported_fitness": g.get("fitness", g.get("ga_fitness")), **rows}
     # every gait of a terrain's call met the same starts: do their falls lie on the same ones?
     out["shared_starts"] = {
         name: shared_starts(np.concatenate([p.failures for p in pts], -1), [p.failures.shape[-1] for p in pts])
@@ -273,7 +274,7 @@ def main() -> int:
                   f"{phys}, {how}):", flush=True)
             _print_row(row)
     for row in rows[1:]:
-        print(f"{row['run']} against {rows[0]['run']} (paired by seed and group, exact Wilcoxon):", flush=True)
+        print(f"{_label(row)} against {_label(rows[0])} (paired by seed and group, exact Wilcoxon):", flush=True)
         for look, c in compare(rows[0], row).items():
             print(f"  {look:15s} fall rate {100 * c['fall_rate'][0]:.2f}% -> {100 * c['fall_rate'][1]:.2f}% "
                   f"(p {c['fall_rate_p']:.3f})  fitness {c['fitness'][0]:.3f} -> {c['fitness'][1]:.3f} "
@@ -282,6 +283,11 @@ def main() -> int:
     if a.json:
         a.json.write_text(json.dumps(rows, indent=1))
     return 0
+
+
+def _label(row: dict) -> str:
+    """A row's run folder, with the physics it was simulated with where not the run's own."""
+    return row["run"] + (f" {row['physics']}" if row.get("physics") else "")
 
 
 def _print_row(row: dict) -> None:
