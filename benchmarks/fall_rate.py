@@ -47,7 +47,7 @@ import jax
 import numpy as np
 from scipy.stats import spearmanr
 
-from mjx_hexapod.config import override
+from mjx_hexapod.config import ConfigError, override
 from mjx_hexapod.fitness import CAUSES
 from mjx_hexapod.genome import Chromosome
 from mjx_hexapod.metrics import paired_test
@@ -252,7 +252,7 @@ def main() -> int:
     if a.physics:
         try:
             override(mjx_hexapod.DEFAULT, a.physics)
-        except Exception as err:  # ConfigError (a bad value) or an unknown field
+        except ConfigError as err:  # an unknown field or a value out of its range
             p.error(f"--physics: {err}")
     if a.starts < 1:
         p.error(f"--starts={a.starts} is not allowed: 1 or more")
