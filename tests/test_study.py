@@ -147,6 +147,16 @@ def test_unknown_condition_is_refused():
         study.condition_config(cli.preset_config("smoke"), "magic")
 
 
+def test_every_condition_is_a_valid_config_that_changes_what_it_names():
+    base = cli.preset_config("smoke")
+    for name, fields in study.CONDITIONS.items():
+        cfg = study.condition_config(base, name)  # config.validate range-checks every field
+        for field, value in fields.items():
+            section, key = field.split(".")
+            assert getattr(getattr(cfg, section), key) == value, (name, field)
+    assert study.condition_config(base, "torque1.5").robot.max_torque == 1.5 != base.robot.max_torque
+
+
 def test_second_look_compares_the_re_simulated_best_gaits_pairwise():
     """Hand-made fidelity records: transfer better by GA fitness, equal once re-simulated."""
     from scipy.stats import wilcoxon
