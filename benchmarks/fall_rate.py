@@ -48,7 +48,7 @@ import numpy as np
 from scipy.stats import spearmanr
 
 from mjx_hexapod.config import ConfigError, override
-from mjx_hexapod.fitness import CAUSES
+from mjx_hexapod.fitness import CAUSES, torso_axes
 from mjx_hexapod.genome import Chromosome
 from mjx_hexapod.metrics import paired_test
 from mjx_hexapod.store import RunStore
@@ -117,22 +117,19 @@ def fall_axes(body_quat, fallen, frame: float, onset_deg: float = 30.0) -> dict:
     than pitch). Returns the counts, the onset's time into the walk and the time from the onset to upside
     down (``[min, quartiles, max]`` in seconds), and the median ``lean``: |lateral| / |fore-aft| component
     of the up vector at the onset."""
-    q = np.asarray(body_quat, float)
     f = np.asarray(fallen, bool)
-    q = q[f]  # [falls, frames, 4]
+    q = np.asarray(body_quat)[f]  # [falls, frames, 4]
     out = {"fallen": int(f.sum()), "backward": 0, "forward": 0, "sideways": 0}
     if not len(q):
         return out
-    w, x, y, z = np.moveaxis(q, -1, 0)
-    up = np.stack([2 * (x * z + w * y), 2 * (y * z - w * x), 1 - 2 * (x * x + y * y)], -1)
-    heading = np.arctan2(2 * (x * y + w * z), 1 - 2 * (y * y + z * z))
+    forward, up = (np.asarray(a, float) for a in torso_axes(q))  # the fitness's own axes
     tilted = up[..., 2] < np.cos(np.radians(onset_deg))
     inverted = up[..., 2] < 0.0
     i = np.arange(len(q))
     onset = np.argmax(tilted, -1)  # a fallen rollout is inverted somewhere, so tilted there or before
-    c, s = np.cos(heading[i, onset]), np.sin(heading[i, onset])
-    fore = c * up[i, onset, 0] + s * up[i, onset, 1]
-    lateral = -s * up[i, onset, 0] + c * up[i, onset, 1]
+    hx, hy = (forward[i, onset] / np.linalg.norm(forward[i, onset], axis=-1, keepdims=True)).T  # heading
+    ux, uy = up[i, onset, 0], up[i, onset, 1]
+    fore, lateral = hx * ux + hy * uy, hx * uy - hy * ux
     side = np.abs(lateral) > np.abs(fore)
     out.update(backward=int((~side & (fore < 0)).sum()), forward=int((~side & (fore >= 0)).sum()),
                sideways=int(side.sum()))
@@ -269,9 +266,8 @@ def main() -> int:
         for row in kept:
             rows.append(row)
             how = f"read from {r}" if r.suffix == ".json" else f"{time.time() - t:.0f} s"
-            phys = f", physics {row['physics']}" if row.get("physics") else ""
-            print(f"{row['run']} (optimised {row['aggregate_optimised']}, {row.get('backend', 'native')}, key {row['key']}"
-                  f"{phys}, {how}):", flush=True)
+            print(f"{_label(row)} (optimised {row['aggregate_optimised']}, {row.get('backend', 'native')}, "
+                  f"key {row['key']}, {how}):", flush=True)
             _print_row(row)
     for row in rows[1:]:
         print(f"{_label(row)} against {_label(rows[0])} (paired by seed and group, exact Wilcoxon):", flush=True)

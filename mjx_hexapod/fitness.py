@@ -76,11 +76,14 @@ class Fitness:
         return {c: getattr(self, c) for c in CAUSES}
 
 
-def _axes(quat):
+def torso_axes(quat):
+    """The torso's axes from its quaternions ``[..., 4]`` (w, x, y, z): ``forward [..., 2]`` its x axis (the
+    walking direction) on the ground plane, not normalised; ``up [..., 3]`` its z axis in the world (upside
+    down where ``up[..., 2] < 0``: a fall)."""
     w, x, y, z = (quat[..., i] for i in range(4))
     forward = jnp.stack([1 - 2 * (y * y + z * z), 2 * (x * y + w * z)], -1)
-    up_z = 1 - 2 * (x * x + y * y)
-    return forward, up_z
+    up = jnp.stack([2 * (x * z + w * y), 2 * (y * z - w * x), 1 - 2 * (x * x + y * y)], -1)
+    return forward, up
 
 
 def fitness(traj: Trajectory, config: Config = DEFAULT, area_half_width: float = jnp.inf,
@@ -98,7 +101,8 @@ def fitness(traj: Trajectory, config: Config = DEFAULT, area_half_width: float =
     side = -s * d[..., 0] + c * d[..., 1]
     phi_r = jnp.arctan2(side, ahead)
     f_a = jnp.exp(-(phi_r**2))
-    forward, up_z = _axes(quat)
+    forward, up = torso_axes(quat)
+    up_z = up[..., 2]
     forward = forward / jnp.maximum(jnp.linalg.norm(forward, axis=-1, keepdims=True), 1e-9)
     f_q = jnp.mean(jnp.sum(forward * unit[..., None, :], -1), -1)
     f_d = dist
