@@ -31,6 +31,17 @@ def settled_on_a_block():
     raise AssertionError("no start with foot 1 on a block")
 
 
+def window_contacts(qpos, config=mh.DEFAULT):
+    """MJX's contacts at ``qpos`` on the window terrain: (window model, placed MJX model, contact)."""
+    w = mh.make_model("rough", window=True, config=config)
+    mx = rollout.put_model(w)
+    ground = rollout.ground_for(w, terrain.block_table(0, config))
+    dx = mjx.make_data(mx).replace(qpos=jnp.asarray(qpos, jnp.float32))
+    dx = mjx.kinematics(mx, dx)
+    placed = rollout._place_proxies(mx, ground, dx, config)
+    return w, placed, jax.jit(mjx.forward)(placed, dx)._impl.contact
+
+
 def test_window_contacts_match_native_on_all_blocks():
     m, d = settled_on_a_block()
     name = lambda mm, g: mm.geom(int(g)).name
@@ -41,14 +52,7 @@ def test_window_contacts_match_native_on_all_blocks():
         native[(collider, "floor" if other == "floor" else "block")] = (c.dist, np.array(c.pos), other)
     assert any(k[1] == "block" for k in native)
 
-    w = mh.make_model("rough", window=True)
-    mx = rollout.put_model(w)
-    ground = rollout.ground_for(w, terrain.block_table(0))
-    dx = mjx.make_data(mx).replace(qpos=jnp.asarray(d.qpos, jnp.float32))
-    dx = mjx.kinematics(mx, dx)
-    placed = rollout._place_proxies(mx, ground, dx, mh.DEFAULT)
-    dx = jax.jit(mjx.forward)(placed, dx)
-    c = dx._impl.contact
+    w, placed, c = window_contacts(d.qpos)
     dist, geom, pos = np.asarray(c.dist), np.asarray(c.geom), np.asarray(c.pos)
     got = {}
     for g, dd, p in zip(geom[dist < 1e-9], dist[dist < 1e-9], pos[dist < 1e-9]):
@@ -103,13 +107,7 @@ def test_foot_friction_is_the_configs_on_floor_and_blocks():
     np.testing.assert_allclose(list(feet.values()), 0.6)
     np.testing.assert_allclose([f for k, f in native.items() if k not in feet], 1.0)  # belly spheres: the ground's
 
-    w = mh.make_model("rough", window=True, config=cfg)
-    mx = rollout.put_model(w)
-    ground = rollout.ground_for(w, terrain.block_table(0, cfg))
-    dx = mjx.make_data(mx).replace(qpos=jnp.asarray(d.qpos, jnp.float32))
-    dx = mjx.kinematics(mx, dx)
-    dx = jax.jit(mjx.forward)(rollout._place_proxies(mx, ground, dx, cfg), dx)
-    c = dx._impl.contact
+    w, _, c = window_contacts(d.qpos, cfg)
     hit = np.asarray(c.dist) < 1e-9
     fric, geom = np.asarray(c.friction)[hit, 0], np.asarray(c.geom)[hit]
     foot = np.array([name(w, a).startswith("foot") or name(w, b).startswith("foot") for a, b in geom])
