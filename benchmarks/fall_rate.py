@@ -48,6 +48,7 @@ import numpy as np
 from scipy.stats import spearmanr
 
 from mjx_hexapod.config import ConfigError, override
+from mjx_hexapod.evaluation import relative_drop
 from mjx_hexapod.fitness import CAUSES, torso_axes
 from mjx_hexapod.genome import Chromosome
 from mjx_hexapod.metrics import paired_test
@@ -211,11 +212,24 @@ def falls_and_speed(row: dict, look: str) -> dict:
                      float(means[falling].mean()) if falling.any() else float("nan")]}
 
 
+def _drops(ref, re) -> dict:
+    """Median and worst of the per-gait relative drops from ``ref`` to ``re`` (the fidelity check's measure)."""
+    d = relative_drop(ref, re)
+    return {"median": float(np.median(d)), "worst": float(np.max(d))}
+
+
 def compare(base: dict, other: dict) -> dict:
     """``other`` against ``base`` per look both have: mean per-gait fall rate and fitness of each, the
     difference (other - base) and the exact paired Wilcoxon p of each, paired gait by gait; and the
     Spearman correlation of the per-gait fall rates (``fall_rate_rho``, with its p): for one run looked at
-    from two sets of starts (``--key``), how far falling is a property of the gait."""
+    from two sets of starts (``--key``), how far falling is a property of the gait.
+
+    ``drop``: the fidelity check's relative drop (``evaluation.relative_drop``) per gait from ``base``'s mean
+    to ``other``'s, median and worst: for one run's gaits on one key simulated by two backends or two
+    physics (``--backend mjx``, ``--physics``), what the simulator changes, measured on every rollout of the
+    look rather than on the fidelity check's few. ``reported_drop``: the same from the fitness the run
+    reported for each gait to ``base``'s and to ``other``'s mean (the fidelity bars' measure, on this look's
+    rollouts)."""
     out = {}
     for look in LOOKS:
         if look not in base["groups"][GROUPS[0]] or look not in other["groups"][GROUPS[0]]:
@@ -229,6 +243,10 @@ def compare(base: dict, other: dict) -> dict:
                      "fitness_p": paired_test(mb, ma)["p_value"], "pairs": int(ra.size),
                      "fall_rate_rho": float(rho.statistic) if rho else float("nan"),
                      "fall_rate_rho_p": float(rho.pvalue) if rho else float("nan")}
+        rep = [np.concatenate([np.asarray(row["groups"][g]["reported_fitness"], float) for g in GROUPS])
+               for row in (base, other)]
+        if rep[0].shape == rep[1].shape == ma.shape and np.array_equal(rep[0], rep[1]):  # the same run's gaits
+            out[look].update(drop=_drops(ma, mb), reported_drop=[_drops(rep[0], ma), _drops(rep[0], mb)])
     return out
 
 
@@ -276,6 +294,11 @@ def main() -> int:
                   f"(p {c['fall_rate_p']:.3f})  fitness {c['fitness'][0]:.3f} -> {c['fitness'][1]:.3f} "
                   f"({c['fitness_diff']:+.3f}, p {c['fitness_p']:.3f})  per-gait fall rates correlated "
                   f"rho {c['fall_rate_rho']:.2f} (p {c['fall_rate_rho_p']:.1e})  [{c['pairs']} pairs]", flush=True)
+            if "drop" in c:  # the same gaits, simulated again
+                d, (r0, r1) = c["drop"], c["reported_drop"]
+                print(f"  {look:15s} per-gait drop {100 * d['median']:.1f}% median / {100 * d['worst']:.1f}% worst; "
+                      f"from the reported fitness {100 * r0['median']:.1f}% / {100 * r0['worst']:.1f}% -> "
+                      f"{100 * r1['median']:.1f}% / {100 * r1['worst']:.1f}%", flush=True)
     if a.json:
         a.json.write_text(json.dumps(rows, indent=1))
     return 0

@@ -403,6 +403,18 @@ def test_fall_rate_compares_runs_gait_by_gait_with_the_exact_test(tmp_path, monk
     assert fr.main() == 0
     out = capsys.readouterr().out
     assert "b against a" in out and "fall rate 37.50% -> 2.50% (p 0.062)" in out, out
+    assert "per-gait drop" not in out and "drop" not in c  # other gaits: a difference, not a drop
+    # the same gaits (the same reported fitness) simulated again, e.g. on the other backend: the fidelity check's
+    # relative drop per gait, base -> other and reported -> each, median and worst by hand
+    again = row("a-mjx", [4, 3, 2, 5, 1], [1.8, 2.1, 2.42, 2.3, 2.16])
+    for g in fr.GROUPS:
+        again["groups"][g]["reported_fitness"] = base["groups"][g]["reported_fitness"]
+    base["groups"][fr.GROUPS[0]]["reported_fitness"] = again["groups"][fr.GROUPS[0]]["reported_fitness"] = [
+        2.5, 2.1, 2.2]
+    c = fr.compare(base, again)["fresh starts"]
+    assert c["drop"] == pytest.approx({"median": 0.0, "worst": 0.1})  # 0.1, 0, -0.1, 0, 0.1
+    assert c["reported_drop"][0] == pytest.approx({"median": 0.0, "worst": 0.2})  # 0.2, 0, 0, 0, 0
+    assert c["reported_drop"][1] == pytest.approx({"median": 0.0, "worst": 0.28})  # 0.28, 0, -0.1, 0, 0.1
 
 
 def test_fall_rate_says_whether_gaits_fall_on_the_same_starts():
