@@ -305,8 +305,9 @@ def main() -> int:
 
 
 def _label(row: dict) -> str:
-    """A row's run folder, with the physics it was simulated with where not the run's own."""
-    return row["run"] + (f" {row['physics']}" if row.get("physics") else "")
+    """A row's run folder, with the backend and physics it was simulated with where not native and the run's own."""
+    return (row["run"] + (f" [{row['backend']}]" if row.get("backend", "native") != "native" else "")
+            + (f" {row['physics']}" if row.get("physics") else ""))
 
 
 def _print_row(row: dict) -> None:

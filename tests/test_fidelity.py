@@ -415,6 +415,15 @@ def test_fall_rate_compares_runs_gait_by_gait_with_the_exact_test(tmp_path, monk
     assert c["drop"] == pytest.approx({"median": 0.0, "worst": 0.1})  # 0.1, 0, -0.1, 0, 0.1
     assert c["reported_drop"][0] == pytest.approx({"median": 0.0, "worst": 0.2})  # 0.2, 0, 0, 0, 0
     assert c["reported_drop"][1] == pytest.approx({"median": 0.0, "worst": 0.28})  # 0.28, 0, -0.1, 0, 0.1
+    files = [tmp_path / "a2.json", tmp_path / "a-mjx.json"]
+    files[0].write_text(json.dumps([base]))
+    files[1].write_text(json.dumps([{**again, "backend": "mjx"}]))
+    monkeypatch.setattr(sys, "argv", ["fall_rate.py", *map(str, files)])
+    assert fr.main() == 0
+    out = capsys.readouterr().out
+    assert "a-mjx [mjx] against a (paired" in out, out
+    assert ("per-gait drop 0.0% median / 10.0% worst; from the reported fitness 0.0% / 20.0% -> 0.0% / 28.0%"
+            in out), out
 
 
 def test_fall_rate_says_whether_gaits_fall_on_the_same_starts():
