@@ -15,6 +15,7 @@ issue that asks for them, each one flag:
 ``angle``          ``mgg.angle_rate=0.1``: a Gaussian change of one posture's angles
 ``accumulate``     ``mgg.accumulate=true``: a parent's fitness the mean of all its evaluations
 ``torque1.5``      ``robot.max_torque=1.5``: servos half as strong (3.0 N m by default)
+``iter4``          ``control.solver_iterations=4``, ``ls_iterations=8``: a converged solve (2, 6 by default)
 =================  =========================================================
 
 :func:`run_study` runs the chosen conditions one after another into one
@@ -48,6 +49,8 @@ CONDITIONS = {
     "angle": {"mgg.angle_rate": 0.1},
     "accumulate": {"mgg.accumulate": True},  # not the issue's: the fall-rate lever of docs/design.md
     "torque1.5": {"robot.max_torque": 1.5},  # not the issue's: fewer backward flips (docs/design.md)
+    # not the issue's: the rough gaits lean on the 2-iteration solve (docs/design.md, "On enough rollouts")
+    "iter4": {"control.solver_iterations": 4, "control.ls_iterations": 8},
 }
 
 
