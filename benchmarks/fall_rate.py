@@ -48,7 +48,7 @@ import numpy as np
 from scipy.stats import spearmanr
 
 from mjx_hexapod.config import ConfigError, override
-from mjx_hexapod.evaluation import relative_drop
+from mjx_hexapod.evaluation import drop_stats, relative_drop
 from mjx_hexapod.fitness import CAUSES, torso_axes
 from mjx_hexapod.genome import Chromosome
 from mjx_hexapod.metrics import paired_test
@@ -214,8 +214,8 @@ def falls_and_speed(row: dict, look: str) -> dict:
 
 def _drops(ref, re) -> dict:
     """Median and worst of the per-gait relative drops from ``ref`` to ``re`` (the fidelity check's measure)."""
-    d = relative_drop(ref, re)
-    return {"median": float(np.median(d)), "worst": float(np.max(d))}
+    s = drop_stats(relative_drop(ref, re))
+    return {"median": s["median_drop"], "worst": s["worst_drop"]}
 
 
 def compare(base: dict, other: dict) -> dict:

@@ -78,6 +78,12 @@ def relative_drop(ga, re) -> np.ndarray:
     return (ga - re) / np.maximum(np.abs(ga), 1e-9)
 
 
+def drop_stats(drop, prefix: str = "") -> dict:
+    """``{prefix}median_drop`` and ``{prefix}worst_drop`` of relative drops: the fidelity bars' two figures."""
+    drop = np.asarray(drop, float)
+    return {f"{prefix}median_drop": float(np.median(drop)), f"{prefix}worst_drop": float(np.max(drop))}
+
+
 def _summary(ga, re, failures, rollouts, distance=None, config: Config | None = None) -> dict:
     drop = relative_drop(ga, re)
     extra = {}
@@ -85,7 +91,7 @@ def _summary(ga, re, failures, rollouts, distance=None, config: Config | None = 
         speed = np.asarray(distance, float) / config.fitness.eta_d / (config.walk_steps * config.control.timestep)
         extra["speed"] = [float(x) for x in speed]
     return {**extra, "ga": [float(x) for x in ga], "re": [float(x) for x in re], "drop": [float(x) for x in drop],
-            "median_drop": float(np.median(drop)), "worst_drop": float(np.max(drop)),
+            **drop_stats(drop),
             "failed_rollouts": int(np.sum(failures)), "rollouts": int(rollouts),
             "failed_gaits": int(np.sum(np.asarray(failures) > 0))}
 
@@ -215,9 +221,7 @@ def fidelity_checks(groups: dict, experiment, key, other_backend: str | None = N
                 continue
             for n, b, total in zip(names, base, totals):
                 vs = relative_drop(b, total)
-                res[n][check].update(vs_same_starts={"drop": [float(x) for x in vs],
-                                                     "median_drop": float(np.median(vs)),
-                                                     "worst_drop": float(np.max(vs))},
+                res[n][check].update(vs_same_starts={"drop": [float(x) for x in vs], **drop_stats(vs)},
                                      timestep=task.config.control.timestep,
                                      solver_iterations=task.config.control.solver_iterations)
         with timed(experiment, "fidelity_fresh_starts_s"):
@@ -250,9 +254,8 @@ def fidelity_checks(groups: dict, experiment, key, other_backend: str | None = N
     fails = sum(out[n][c]["failed_gaits"] for n in final for c in ("other_backend", "converged"))
     sim = np.concatenate([np.asarray(out[n][c]["vs_same_starts"]["drop"]) for n in final
                           for c in ("other_backend", "converged")])
-    out["overall"] = {"median_drop": float(np.median(drops)), "worst_drop": float(np.max(drops)),
-                      "failed_gaits": int(fails), "checks": ["other_backend", "converged"],
-                      "simulator_median_drop": float(np.median(sim)), "simulator_worst_drop": float(np.max(sim))}
+    out["overall"] = {**drop_stats(drops), "failed_gaits": int(fails), "checks": ["other_backend", "converged"],
+                      **drop_stats(sim, "simulator_")}
     return out
 
 
