@@ -46,11 +46,15 @@ def test_fidelity_separates_start_luck_from_the_simulator(smoke_run):
         ga = np.asarray(groups[name][2], float)
         for c, v in checks.items():
             np.testing.assert_allclose(v["drop"], evaluation.relative_drop(ga, v["re"]), rtol=1e-6)
+            assert (v["median_drop"], v["worst_drop"]) == (np.median(v["drop"]), np.max(v["drop"]))
         # the "other" backend is the same one here: from the same starts it must give the same numbers
         assert checks["other_backend"]["re"] == checks["same_starts"]["re"]
         assert checks["other_backend"]["vs_same_starts"]["worst_drop"] == 0.0
         assert checks["converged"]["timestep"] == exp.config.control.timestep / 2
         assert checks["converged"]["solver_iterations"] == evaluation.FIDELITY_ITERATIONS
+    over = np.concatenate([fid[n][c]["drop"] for n in evaluation.FINAL_GROUPS
+                           for c in ("other_backend", "converged")])
+    assert fid["overall"]["worst_drop"] == np.max(over) and fid["overall"]["median_drop"] == np.median(over)
     # the source gaits on flat ground: the converged solver changes f by a few per cent, not more
     assert abs(fid["source"]["converged"]["vs_same_starts"]["median_drop"]) < 0.1
     assert fid["source"]["fresh_starts"]["rollouts"] == 2 * 2 * exp.config.fitness.samples  # 2 gaits x 2 starts x E
