@@ -4,19 +4,20 @@ A *condition* is one experiment (source, transfer, target, evaluation) with
 some config fields changed; :data:`CONDITIONS` names the ablations of the
 issue that asks for them, each one flag:
 
-=================  =========================================================
-``default``        this package's defaults (the paper's protocol)
-``cycle_timing``   ``control.timing=cycle``: every cycle lasts the same time
-``shifted``        ``mgg.roulette=shifted`` instead of fitness-proportional
-``resample``       ``mgg.replacement=resample`` instead of exchange
-``share0``         ``transfer.n_transfer=0`` (5, 20 of 20: ``share5``, ``share20``)
-``vectors``        ``transfer.knowledge=vectors``: motion vectors and phase classes only
-``tripod``         ``transfer.source=tripod``: the hand-made tripod as knowledge
-``angle``          ``mgg.angle_rate=0.1``: a Gaussian change of one posture's angles
-``accumulate``     ``mgg.accumulate=true``: a parent's fitness the mean of all its evaluations
-``torque1.5``      ``robot.max_torque=1.5``: servos half as strong (3.0 N m by default)
-``iter4``          ``control.solver_iterations=4``, ``ls_iterations=8``: a converged solve (2, 6 by default)
-=================  =========================================================
+===================  =========================================================
+``default``          this package's defaults (the paper's protocol)
+``cycle_timing``     ``control.timing=cycle``: every cycle lasts the same time
+``shifted``          ``mgg.roulette=shifted`` instead of fitness-proportional
+``resample``         ``mgg.replacement=resample`` instead of exchange
+``share0``           ``transfer.n_transfer=0`` (5, 20 of 20: ``share5``, ``share20``)
+``vectors``          ``transfer.knowledge=vectors``: motion vectors and phase classes only
+``tripod``           ``transfer.source=tripod``: the hand-made tripod as knowledge
+``angle``            ``mgg.angle_rate=0.1``: a Gaussian change of one posture's angles
+``accumulate``       ``mgg.accumulate=true``: a parent's fitness the mean of all its evaluations
+``torque1.5``        ``robot.max_torque=1.5``: servos half as strong (3.0 N m by default)
+``iter4``            ``control.solver_iterations=4``, ``ls_iterations=8``: a converged solve (2, 6 by default)
+``iter4_torque1.0``  ``iter4`` with ``robot.max_torque=1.0``: the converged solve and a third of the torque
+===================  =========================================================
 
 :func:`run_study` runs the chosen conditions one after another into one
 folder (``<out>/<condition>/`` each, resumable), and :func:`results_markdown`
@@ -51,6 +52,8 @@ CONDITIONS = {
     "torque1.5": {"robot.max_torque": 1.5},  # not the issue's: fewer backward flips (docs/design.md)
     # not the issue's: the rough gaits lean on the 2-iteration solve (docs/design.md, "On enough rollouts")
     "iter4": {"control.solver_iterations": 4, "control.ls_iterations": 8},
+    # not the issue's: the pair that met the fidelity bars at the quick size (docs/design.md, "4 iterations and a third")
+    "iter4_torque1.0": {"control.solver_iterations": 4, "control.ls_iterations": 8, "robot.max_torque": 1.0},
 }
 
 

@@ -156,6 +156,8 @@ def test_every_condition_is_a_valid_config_that_changes_what_it_names():
             assert getattr(getattr(cfg, section), key) == value, (name, field)
     assert study.condition_config(base, "torque1.5").robot.max_torque == 1.5 != base.robot.max_torque
     assert study.condition_config(base, "iter4").control.solver_iterations == 4 != base.control.solver_iterations
+    pair = study.condition_config(base, "iter4_torque1.0")
+    assert (pair.control.solver_iterations, pair.control.ls_iterations, pair.robot.max_torque) == (4, 8, 1.0)
 
 
 def test_second_look_compares_the_re_simulated_best_gaits_pairwise():
