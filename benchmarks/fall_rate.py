@@ -212,6 +212,19 @@ def falls_and_speed(row: dict, look: str) -> dict:
                      float(means[falling].mean()) if falling.any() else float("nan")]}
 
 
+def clean_check(rates, rollouts: int = 8) -> dict:
+    """How often a check of ``rollouts`` rollouts a gait (the fidelity check: E on the other backend and E
+    converged) sees none of the gaits fall, if gait i falls on a share ``rates[i]`` of its rollouts, each
+    rollout on its own: the ``expected`` number of gaits failing in the check, the chance of a ``clean``
+    check and of ``two_or_more`` failed gaits (the Poisson-binomial distribution of the failing gaits)."""
+    q = 1.0 - (1.0 - np.asarray(rates, float)) ** rollouts  # gait i fails in the check
+    dist = np.array([1.0])
+    for x in q:
+        dist = np.convolve(dist, [1.0 - x, x])
+    return {"rollouts": int(rollouts), "expected": float(q.sum()), "clean": float(dist[0]),
+            "two_or_more": float(dist[2:].sum())}
+
+
 def _drops(ref, re) -> dict:
     """Median and worst of the per-gait relative drops from ``ref`` to ``re`` (the fidelity check's measure)."""
     s = drop_stats(relative_drop(ref, re))
@@ -327,6 +340,12 @@ def _print_row(row: dict) -> None:
                   f"never fell {f['upright'][0]:.3f}, of the {f['falling']} that fell {f['upright'][1]:.3f} (Spearman "
                   f"of upright mean and fall rate {f['rho']:+.2f}, p {f['p']:.3g}); mean with the falls "
                   f"{f['mean'][0]:.3f} against {f['mean'][1]:.3f}", flush=True)
+    for name in LOOKS:
+        if name in row["groups"][GROUPS[0]]:
+            c = clean_check(_per_gait(row, name)[0], 2 * int(row.get("samples", 4)))
+            print(f"  both groups      {name:15s} a fidelity check of {c['rollouts']} rollouts a gait at these fall "
+                  f"rates: {c['expected']:.2f} failed gaits expected, none with a chance of {c['clean']:.2f}, two or "
+                  f"more {c['two_or_more']:.2f}", flush=True)
     for name, s in row.get("shared_starts", {}).items():
         print(f"  both groups      {name:15s} {s['failed']} falls of {s['gaits']} gaits on {s['rollouts']} shared "
               f"starts: {s['pairs']} pairs of gaits fell on the same start, {s['expected']:.1f} expected if each "

@@ -407,6 +407,13 @@ def test_fall_rate_compares_runs_gait_by_gait_with_the_exact_test(tmp_path, monk
     assert fr.main() == 0
     out = capsys.readouterr().out
     assert "b against a" in out and "fall rate 37.50% -> 2.50% (p 0.062)" in out, out
+    # the chance of a clean fidelity check (2 x E = 8 rollouts a gait, E = 4 where the row does not say): b's
+    # gaits fall on 0, 1, 1, 0, 0 of 16, so each of two fails the check with q = 1 - (15/16)^8
+    q = 1 - (15 / 16) ** 8
+    assert f"{2 * q:.2f} failed gaits expected, none with a chance of {(1 - q) ** 2:.2f}, two or more {q * q:.2f}" in out
+    assert fr.clean_check([0.5, 0.5], 1) == {"rollouts": 1, "expected": 1.0, "clean": 0.25, "two_or_more": 0.25}
+    assert fr.clean_check([0.0, 0.0, 0.0]) == {"rollouts": 8, "expected": 0.0, "clean": 1.0, "two_or_more": 0.0}
+    assert fr.clean_check([0.1, 0.2, 0.3], 2)["clean"] == pytest.approx((0.9 * 0.8 * 0.7) ** 2)
     assert "per-gait drop" not in out and "drop" not in c  # other gaits: a difference, not a drop
     # the same gaits (the same reported fitness) simulated again, e.g. on the other backend: the fidelity check's
     # relative drop per gait, base -> other and reported -> each, median and worst by hand
