@@ -340,8 +340,6 @@ def _print_row(row: dict) -> None:
                   f"never fell {f['upright'][0]:.3f}, of the {f['falling']} that fell {f['upright'][1]:.3f} (Spearman "
                   f"of upright mean and fall rate {f['rho']:+.2f}, p {f['p']:.3g}); mean with the falls "
                   f"{f['mean'][0]:.3f} against {f['mean'][1]:.3f}", flush=True)
-    for name in LOOKS:
-        if name in row["groups"][GROUPS[0]]:
             c = clean_check(_per_gait(row, name)[0], 2 * int(row.get("samples", 4)))
             print(f"  both groups      {name:15s} a fidelity check of {c['rollouts']} rollouts a gait at these fall "
                   f"rates: {c['expected']:.2f} failed gaits expected, none with a chance of {c['clean']:.2f}, two or "

@@ -37,6 +37,8 @@ import numpy as np
 from mjx_hexapod.analysis import SECOND_LOOK, SECOND_LOOK_GROUPS, second_look_rows
 from mjx_hexapod.config import Config, override
 
+_ITER4 = {"control.solver_iterations": 4, "control.ls_iterations": 8}
+
 CONDITIONS = {
     "default": {},
     "cycle_timing": {"control.timing": "cycle"},
@@ -51,9 +53,9 @@ CONDITIONS = {
     "accumulate": {"mgg.accumulate": True},  # not the issue's: the fall-rate lever of docs/design.md
     "torque1.5": {"robot.max_torque": 1.5},  # not the issue's: fewer backward flips (docs/design.md)
     # not the issue's: the rough gaits lean on the 2-iteration solve (docs/design.md, "On enough rollouts")
-    "iter4": {"control.solver_iterations": 4, "control.ls_iterations": 8},
+    "iter4": _ITER4,
     # not the issue's: the pair that met the fidelity bars at the quick size (docs/design.md, "4 iterations and a third")
-    "iter4_torque1.0": {"control.solver_iterations": 4, "control.ls_iterations": 8, "robot.max_torque": 1.0},
+    "iter4_torque1.0": {**_ITER4, "robot.max_torque": 1.0},
 }
 
 
