@@ -644,16 +644,24 @@ class Experiment:
             self.store.close()
             parallel.wait_for_all("mjx_hexapod report")
             return None
-        t0 = time.time()
-        evals = evaluation.evaluate_run(self)
-        self.timings["evaluation_s"] = round(time.time() - t0, 3)
-        t0 = time.time()
-        results = analysis.results(self.history, self.config, self.tasks, evals, self.backend)
-        results["timings"] = self.timings
-        results["chunks"] = self.chunk_log
-        writers.write_all(self, results, evals)
-        self.timings["report_s"] = round(time.time() - t0, 3)
-        self.timings["total_s"] = round(time.time() - t_all, 3)
+        try:
+            t0 = time.time()
+            evals = evaluation.evaluate_run(self)
+            self.timings["evaluation_s"] = round(time.time() - t0, 3)
+            t0 = time.time()
+            results = analysis.results(self.history, self.config, self.tasks, evals, self.backend)
+            results["timings"] = self.timings
+            results["chunks"] = self.chunk_log
+            writers.write_all(self, results, evals)
+            self.timings["report_s"] = round(time.time() - t0, 3)
+            self.timings["total_s"] = round(time.time() - t_all, 3)
+        except KeyboardInterrupt:
+            # every generation is in the last checkpoint; without results.json a resume redoes only this part
+            self.store.wait()
+            raise Interrupted("interrupted during the final evaluation and report (every generation is saved; "
+                              "no results.json written).",
+                              f"Resume with: python experiments/transfer.py --resume {parallel.named_folder(self.out)}"
+                              " (it redoes the evaluation and the report only)") from None
         self.store.write_json("results.json", results)
         self.store.close()
         parallel.wait_for_all("mjx_hexapod report")

@@ -188,6 +188,29 @@ def test_sigint_saves_and_says_how_to_resume(reference, tmp_path):
     # (and, slow, the SIGKILL points)
 
 
+def test_a_sigint_during_the_final_evaluation_stops_cleanly_without_a_report(reference, tmp_path, monkeypatch):
+    """A SIGINT that comes after the last generation (the study's timeout on the GPU did, during the fidelity
+    check) gives the resumable Interrupted, not a traceback, and writes no results.json: a resume then redoes
+    the evaluation and the report only (as test_corrupt_latest_checkpoint_falls_back's resume does)."""
+    from mjx_hexapod import evaluation, pipeline
+
+    out = tmp_path / "run"
+    shutil.copytree(reference[0], out)
+    (out / "results.json").unlink()
+    checkpoints = sorted(p.name for p in (out / "checkpoints").iterdir())
+
+    def interrupted(exp):
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(evaluation, "evaluate_run", interrupted)
+    exp = pipeline.Experiment.resume(out, progress=False, log=lambda *a: None)
+    with pytest.raises(pipeline.Interrupted, match="final evaluation") as err:
+        exp.execute(handle_sigint=False)
+    assert f"--resume {out}" in str(err.value)
+    assert not (out / "results.json").exists()
+    assert sorted(p.name for p in (out / "checkpoints").iterdir()) == checkpoints  # nothing ran, nothing lost
+
+
 def test_corrupt_latest_checkpoint_falls_back(reference, tmp_path):
     out = tmp_path / "run"
     shutil.copytree(reference[0], out)

@@ -15,6 +15,15 @@ def _env(env_extra=None) -> dict:
     return dict(os.environ, PYTHONPATH=str(ROOT) + os.pathsep + os.environ.get("PYTHONPATH", ""), **(env_extra or {}))
 
 
+# The MGG toy programs compile in 3 s instead of 15 s with XLA's backend optimisations off (measured on one core
+# of the 2-core CI machine); the tests compare programs compiled alike, one device against several, bit for bit.
+FAST_COMPILE = "--xla_backend_optimization_level=0"
+
+
+def toy_flags(devices: int) -> str:
+    return f"{os.environ.get('XLA_FLAGS', '')} {FAST_COMPILE} --xla_force_host_platform_device_count={devices}"
+
+
 def run_python(code: str, env_extra=None, timeout=600):
     return subprocess.run([sys.executable, "-c", textwrap.dedent(code)], capture_output=True, text=True,
                           env=_env(env_extra), cwd=ROOT, timeout=timeout)
@@ -59,8 +68,7 @@ print("SHARDED OK")
 
 
 def test_runs_sharded_over_four_devices_equal_one_device():
-    p = run_python(SHARDED, {"XLA_FLAGS": os.environ.get("XLA_FLAGS", "") + " --xla_force_host_platform_device_count=4",
-                             "JAX_PLATFORMS": "cpu"})
+    p = run_python(SHARDED, {"XLA_FLAGS": toy_flags(4), "JAX_PLATFORMS": "cpu"})
     assert p.returncode == 0 and "SHARDED OK" in p.stdout, p.stderr[-3000:]
 
 
@@ -272,7 +280,6 @@ def test_runs_over_two_processes_equal_one_process():
     """Two processes of two CPU devices each (gloo): the runs axis over all four devices gives the runs of
     one device bit for bit, gathered whole in each process; process 0's value reaches both; a stop
     asked for by one process is seen by both; 7 runs do not split over 2 processes."""
-    xla = os.environ.get("XLA_FLAGS", "") + " --xla_force_host_platform_device_count=2"
-    results = _two_processes(PROCESSES, {"XLA_FLAGS": xla})
+    results = _two_processes(PROCESSES, {"XLA_FLAGS": toy_flags(2)})
     for k, (rc, out, err) in enumerate(results):
         assert rc == 0 and f"PROCESSES OK {k}" in out, f"process {k}: {err[-3000:]}"
