@@ -6,6 +6,17 @@ import os
 os.environ.setdefault("MUJOCO_GL", "egl")
 os.environ.setdefault("PYOPENGL_PLATFORM", "egl")
 
+# XLA's backend (LLVM) optimisations off for the suite and the scripts it starts: the tests are mostly
+# compilation (short rollouts, tiny batches), which this cuts about fivefold on the 2-core CI machine (the
+# suite: 11.2 -> 7.3 min, docs/performance.md "The test suite's time"). Every comparison inside the suite is
+# between programs compiled alike. The numbers a user's run gives are XLA's defaults', which
+# test_legacy_smoke_run_is_bit_identical checks bit for bit against stored curves (it runs with
+# FULL_OPT_ENV); MJX_HEXAPOD_TEST_FULL_OPT=1 runs the whole suite at the defaults.
+FAST_COMPILE = "--xla_backend_optimization_level=0"
+XLA_FLAGS_AS_GIVEN = os.environ.get("XLA_FLAGS", "")
+if os.environ.get("MJX_HEXAPOD_TEST_FULL_OPT", "0") != "1" and FAST_COMPILE not in XLA_FLAGS_AS_GIVEN:
+    os.environ["XLA_FLAGS"] = f"{XLA_FLAGS_AS_GIVEN} {FAST_COMPILE}".strip()
+
 import dataclasses  # noqa: E402
 
 import mjx_hexapod  # noqa: E402,F401
@@ -71,9 +82,12 @@ def free_port() -> int:
         return s.getsockname()[1]
 
 
-def script_env():
-    """The environment of a script run by a test: this checkout first on the path, unbuffered output."""
+def script_env(full_opt: bool = False):
+    """The environment of a script run by a test: this checkout first on the path, unbuffered output;
+    ``full_opt``: XLA's default optimisations, as a user's run has them (not the suite's FAST_COMPILE)."""
     e = dict(os.environ)
+    if full_opt:
+        e["XLA_FLAGS"] = " ".join(f for f in e.get("XLA_FLAGS", "").split() if f != FAST_COMPILE)
     e["PYTHONPATH"] = ROOT + os.pathsep + e.get("PYTHONPATH", "")
     e["PYTHONUNBUFFERED"] = "1"
     return e

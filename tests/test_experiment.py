@@ -22,8 +22,8 @@ def cmd(*args):
     return [sys.executable, str(SCRIPT), *args]
 
 
-def run(*args, timeout=300):
-    return subprocess.run(cmd(*args), capture_output=True, text=True, timeout=timeout, env=env(), cwd=ROOT)
+def run(*args, timeout=300, full_opt=False):
+    return subprocess.run(cmd(*args), capture_output=True, text=True, timeout=timeout, env=env(full_opt), cwd=ROOT)
 
 
 @pytest.fixture(scope="session")
@@ -245,10 +245,11 @@ LEGACY = ["--fitness.samples", "1", "--mgg.reevaluate", "false", "--mgg.roulette
 
 def test_legacy_smoke_run_is_bit_identical(tmp_path):
     """The refactor (MGG strategy, HexapodTask, pipeline) changed no number: version 0.1's smoke run, with its
-    settings, gives the stored curves bit for bit (tests/data/legacy_smoke.json, from commit 6e00dc5)."""
+    settings, gives the stored curves bit for bit (tests/data/legacy_smoke.json, from commit 6e00dc5). At XLA's
+    default optimisations, as a user's run (the rest of the suite compiles with them off: conftest.py)."""
     want = json.loads((ROOT / "tests" / "data" / "legacy_smoke.json").read_text())
     out = tmp_path / "legacy"
-    p = run(*BASE, "--out", str(out), *LEGACY)
+    p = run(*BASE, "--out", str(out), *LEGACY, full_opt=True)
     assert p.returncode == 0, p.stderr[-3000:]
     r = json.loads((out / "results.json").read_text())
     assert r["evaluations"] == want["evaluations"]

@@ -15,13 +15,10 @@ def _env(env_extra=None) -> dict:
     return dict(os.environ, PYTHONPATH=str(ROOT) + os.pathsep + os.environ.get("PYTHONPATH", ""), **(env_extra or {}))
 
 
-# The MGG toy programs compile in 3 s instead of 15 s with XLA's backend optimisations off (measured on one core
-# of the 2-core CI machine); the tests compare programs compiled alike, one device against several, bit for bit.
-FAST_COMPILE = "--xla_backend_optimization_level=0"
-
-
 def toy_flags(devices: int) -> str:
-    return f"{os.environ.get('XLA_FLAGS', '')} {FAST_COMPILE} --xla_force_host_platform_device_count={devices}"
+    """The suite's XLA flags (backend optimisations off, conftest.py: the MGG toy compiles in 3 s instead of
+    15 s a program on one core) with ``devices`` CPU devices."""
+    return f"{os.environ.get('XLA_FLAGS', '')} --xla_force_host_platform_device_count={devices}"
 
 
 def run_python(code: str, env_extra=None, timeout=600):
