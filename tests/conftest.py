@@ -7,11 +7,12 @@ os.environ.setdefault("MUJOCO_GL", "egl")
 os.environ.setdefault("PYOPENGL_PLATFORM", "egl")
 
 # XLA's backend (LLVM) optimisations off for the suite and the scripts it starts: the tests are mostly
-# compilation (short rollouts, tiny batches), which this cuts about fivefold on the 2-core CI machine (the
-# suite: 11.2 -> 7.3 min, docs/performance.md "The test suite's time"). Every comparison inside the suite is
-# between programs compiled alike. The numbers a user's run gives are XLA's defaults', which
-# test_legacy_smoke_run_is_bit_identical checks bit for bit against stored curves (it runs with
-# FULL_OPT_ENV); MJX_HEXAPOD_TEST_FULL_OPT=1 runs the whole suite at the defaults.
+# compilation (short rollouts, tiny batches); the MGG toy's program compiles in 3 s instead of 15 s on one
+# core, and the suite takes 441 s instead of 671 s from a fresh clone on 2 cores (README, "Run the tests").
+# Every comparison inside the suite is between programs compiled alike. The numbers a user's run gives are
+# those of XLA's defaults, which test_legacy_smoke_run_is_bit_identical checks bit for bit against stored
+# curves (its script runs with script_env(full_opt=True)); MJX_HEXAPOD_TEST_FULL_OPT=1 runs the whole
+# suite at the defaults.
 FAST_COMPILE = "--xla_backend_optimization_level=0"
 XLA_FLAGS_AS_GIVEN = os.environ.get("XLA_FLAGS", "")
 if os.environ.get("MJX_HEXAPOD_TEST_FULL_OPT", "0") != "1" and FAST_COMPILE not in XLA_FLAGS_AS_GIVEN:
