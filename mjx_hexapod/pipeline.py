@@ -591,12 +591,7 @@ class Experiment:
                 self.save()
                 next_ckpt = (done // e.checkpoint_every + 1) * e.checkpoint_every
             if stop:
-                self.store.wait()
-                named = parallel.named_folder(self.out)
-                raise Interrupted(f"interrupted at {name} generation {done}; checkpoint saved.",
-                                  f"Resume with: python experiments/transfer.py --resume {named}"
-                                  + ("" if jax.process_count() == 1 else " and the same --coordinator-address, "
-                                     "--num-processes and --process-id as this process, on every process"))
+                raise self._interrupted(f"interrupted at {name} generation {done}; checkpoint saved.")
         if parallel.spans_processes(mesh):  # every process holds the whole state from here on
             self.states[name] = jax.tree.map(jnp.asarray, parallel.to_host(self.states[name]))
         self.timings[f"{name}_s"] = round(time.time() - t_task, 3)
@@ -604,6 +599,14 @@ class Experiment:
     def best_of(self, name: str) -> Chromosome:
         """Best individual of every run of ``name``, ``Chromosome[R]``."""
         return evolution.best_individuals(self.states[name])
+
+    def _interrupted(self, stopped: str, after: str = "") -> Interrupted:
+        """The :class:`Interrupted` to raise once the checkpoints are written, saying how to resume."""
+        self.store.wait()
+        multi = "" if jax.process_count() == 1 else (" and the same --coordinator-address, --num-processes and "
+                                                     "--process-id as this process, on every process")
+        return Interrupted(stopped, f"Resume with: python experiments/transfer.py --resume "
+                                    f"{parallel.named_folder(self.out)}{multi}{after}")
 
     def _on_sigint(self, signum, frame) -> None:
         if self._interrupt:  # a second Ctrl-C: stop at once (the last checkpoint stays)
@@ -657,11 +660,9 @@ class Experiment:
             self.timings["total_s"] = round(time.time() - t_all, 3)
         except KeyboardInterrupt:
             # every generation is in the last checkpoint; without results.json a resume redoes only this part
-            self.store.wait()
-            raise Interrupted("interrupted during the final evaluation and report (every generation is saved; "
-                              "no results.json written).",
-                              f"Resume with: python experiments/transfer.py --resume {parallel.named_folder(self.out)}"
-                              " (it redoes the evaluation and the report only)") from None
+            raise self._interrupted("interrupted during the final evaluation and report (every generation is "
+                                    "saved; no results.json written).",
+                                    " (it redoes the evaluation and the report only)") from None
         self.store.write_json("results.json", results)
         self.store.close()
         parallel.wait_for_all("mjx_hexapod report")
