@@ -19,7 +19,7 @@
 # study gets SIGINT after S seconds, finishes its chunk, checkpoints and is continued by the next call
 # (the machine keeps RUN between calls while it is warm; otherwise carry it back: the call leaves
 # OUT/study-run.tgz; extract it here, e.g. `tar xzf FILES_AT/study-run.tgz -C runs`, and name the folder in the
-# next call's carry).
+# next call's carry, or keep the tgz in the checkout and name it in STUDY_TGZ).
 #
 # Needs, beside the checkout: .wheels/ (MuJoCo for the offline host, docs/gpu.md); for `bench`,
 # .baseline/ (version 0.1 of this repository: `git archive 6e00dc5 | tar -x -C .baseline`); for
@@ -59,9 +59,21 @@ paper)
   ;;
 study)
   run=${3:-$out/study-run}
+  # STUDY_TGZ=FILE: a fresh machine unpacks RUN from FILE (a tracked copy, e.g. docs/data/gpu-study-full-run.tgz,
+  # so that the call need not carry it); a RUN already there (a warm machine keeps it) is newer and is used.
+  if [ -n "${STUDY_TGZ:-}" ]; then
+    if [ -e "$run" ]; then
+      echo "$run exists: continuing it, not unpacking $STUDY_TGZ"
+    else
+      mkdir -p "$(dirname "$run")" && tar xzf "$STUDY_TGZ" -C "$(dirname "$run")" || { echo "cannot unpack $STUDY_TGZ"; exit 2; }
+      [ -d "$run" ] || { echo "$STUDY_TGZ holds no $(basename "$run")/ folder"; exit 2; }
+      echo "unpacked $run from $STUDY_TGZ"
+    fi
+  fi
   timeout -s INT -k 100 "${STOP_AFTER:-100000}" \
     python experiments/study.py --preset study --experiment.video false --out "$run" --no-progress "${@:4}"
   echo "study exit $?"
+  du -sh "$MJX_HEXAPOD_CACHE" 2>/dev/null  # the persistent compilation cache: could it travel with RUN?
   # the whole folder back as one file: extracted here, it is carried to a fresh machine to continue the study
   tar czf "$out/study-run.tgz" -C "$(dirname "$run")" "$(basename "$run")" && ls -l "$out/study-run.tgz"
   ;;
