@@ -15,6 +15,7 @@
 #                                                  timed with .baseline-eval/ (`git archive 835e174`: before the
 #                                                  packed same-starts look) and with this version, cache off
 #
+# CACHE_TGZ=FILE (any mode): the compilation cache unpacked from FILE first (study mode leaves OUT/jax-cache.tgz).
 # STOP_AFTER=S: baselines stop after S seconds (baselines.partial.json keeps each finished method); the
 # study gets SIGINT after S seconds, finishes its chunk, checkpoints and is continued by the next call
 # (the machine keeps RUN between calls while it is warm; otherwise carry it back: the call leaves
@@ -36,6 +37,12 @@ python -m pip install -q --no-index --no-deps .wheels/*.whl 2>&1 | tail -1
 sampler=$!
 trap 'kill $sampler 2>/dev/null' EXIT
 export PYTHONPATH=$PWD PYTHONUNBUFFERED=1 MUJOCO_GL=disable MJX_HEXAPOD_CACHE=/tmp/jax-cache
+# CACHE_TGZ=FILE: fill the persistent compilation cache from an earlier call's OUT/jax-cache.tgz (study mode
+# leaves one), so that a fresh machine of the same kind of card need not compile the study's programs again
+if [ -n "${CACHE_TGZ:-}" ]; then
+  mkdir -p "$MJX_HEXAPOD_CACHE" && tar xzf "$CACHE_TGZ" -C "$MJX_HEXAPOD_CACHE" \
+    && echo "compilation cache from $CACHE_TGZ: $(ls "$MJX_HEXAPOD_CACHE" | wc -l) entries" || echo "cannot unpack $CACHE_TGZ"
+fi
 nvidia-smi --query-gpu=name,memory.total,driver_version --format=csv,noheader
 python -c "import jax, mujoco; print('jax', jax.__version__, 'mujoco', mujoco.__version__, jax.devices())"
 case $mode in
@@ -73,7 +80,8 @@ study)
   timeout -s INT -k 100 "${STOP_AFTER:-100000}" \
     python experiments/study.py --preset study --experiment.video false --out "$run" --no-progress "${@:4}"
   echo "study exit $?"
-  du -sh "$MJX_HEXAPOD_CACHE" 2>/dev/null  # the persistent compilation cache: could it travel with RUN?
+  # the persistent compilation cache, for the next call's CACHE_TGZ
+  [ -d "$MJX_HEXAPOD_CACHE" ] && tar czf "$out/jax-cache.tgz" -C "$MJX_HEXAPOD_CACHE" . && ls -l "$out/jax-cache.tgz"
   # the whole folder back as one file: extracted here, it is carried to a fresh machine to continue the study
   tar czf "$out/study-run.tgz" -C "$(dirname "$run")" "$(basename "$run")" && ls -l "$out/study-run.tgz"
   ;;
