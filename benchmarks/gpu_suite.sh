@@ -37,8 +37,7 @@ python -m pip install -q --no-index --no-deps .wheels/*.whl 2>&1 | tail -1
 sampler=$!
 trap 'kill $sampler 2>/dev/null' EXIT
 export PYTHONPATH=$PWD PYTHONUNBUFFERED=1 MUJOCO_GL=disable MJX_HEXAPOD_CACHE=/tmp/jax-cache
-# CACHE_TGZ=FILE: fill the persistent compilation cache from an earlier call's OUT/jax-cache.tgz (study mode
-# leaves one), so that a fresh machine of the same kind of card need not compile the study's programs again
+# CACHE_TGZ (header): a fresh machine of the same kind of card need not compile the study's programs again
 if [ -n "${CACHE_TGZ:-}" ]; then
   mkdir -p "$MJX_HEXAPOD_CACHE" && tar xzf "$CACHE_TGZ" -C "$MJX_HEXAPOD_CACHE" \
     && echo "compilation cache from $CACHE_TGZ: $(ls "$MJX_HEXAPOD_CACHE" | wc -l) entries" || echo "cannot unpack $CACHE_TGZ"
