@@ -27,6 +27,7 @@ from __future__ import annotations
 
 import functools
 import hashlib
+import io
 import os
 import pickle
 from pathlib import Path
@@ -71,6 +72,18 @@ def folder() -> Path | None:
     return Path(cache) / "exported" if cache else None
 
 
+def value_bytes(obj) -> bytes:
+    """``obj`` pickled without pickle's memo, so that equal values give equal bytes whichever objects they
+    share: the usual pickle writes a second reference to one object as a back-reference, and a copy of it
+    in full, so a config read back from a checkpoint (``"mjx"`` a fresh string, not the one the code
+    interned) would give a resumed run a new key for the same program, and the program traced again."""
+    buf = io.BytesIO()
+    pickler = pickle.Pickler(buf, protocol=pickle.HIGHEST_PROTOCOL)
+    pickler.fast = True  # no memo (the values here hold no cycles)
+    pickler.dump(obj)
+    return buf.getvalue()
+
+
 def _leaf_spec(x) -> tuple:
     aval = jax.typeof(x) if hasattr(jax, "typeof") else jax.core.get_aval(x)
     return tuple(aval.shape), str(aval.dtype), bool(getattr(aval, "weak_type", False))
@@ -98,7 +111,7 @@ class StoredProgram:
         self.fn, self.name, self.when = fn, name, when
         self.donate_argnums = tuple(donate_argnums)
         self._jit = jax.jit(fn, donate_argnums=self.donate_argnums)
-        self._static_bytes = pickle.dumps(static)
+        self._static_bytes = value_bytes(static)
         self._calls: dict = {}  # key -> (jitted call of the exported program, output tree structure)
         self._off: set = set()  # keys that cannot be exported
         self.stats = {"exported": 0, "loaded": 0, "jitted": 0}
@@ -114,7 +127,7 @@ class StoredProgram:
                      repr(self.donate_argnums)):
             h.update(part.encode() + b"\0")
         h.update(self._static_bytes)
-        h.update(pickle.dumps(treedef))
+        h.update(value_bytes(treedef))
         h.update(repr([_leaf_spec(x) for x in leaves]).encode())
         return h.hexdigest()[:40]
 
@@ -134,7 +147,8 @@ class StoredProgram:
             return None
         try:
             key = self.key(treedef, leaves)
-        except (pickle.PicklingError, TypeError, AttributeError):  # static data that cannot be pickled
+        except (pickle.PicklingError, TypeError, AttributeError, ValueError, RecursionError):
+            # static data that cannot be pickled, or (no memo) holds a cycle
             return None
         if key not in self._calls and key not in self._off:
             path = where / f"{key}.pkl"

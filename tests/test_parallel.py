@@ -114,6 +114,33 @@ print(float(jax.jit(lambda x: jnp.sin(x) * 2 + 1)(jnp.float32(0.5))))
 """
 
 
+def test_a_stored_programs_key_depends_on_values_not_on_shared_objects():
+    """A config read back from a checkpoint holds equal values in fresh objects (a string ``"mjx"`` not the
+    one the code interned); the usual pickle writes a shared object once and a back-reference, so such a
+    tree pickled to other bytes and a resumed run traced its evaluation again. The key must not see it."""
+    import pickle
+
+    import jax
+    import numpy as np
+
+    from mjx_hexapod.programs import StoredProgram
+
+    name = "mjx"
+    fresh = "".join(["m", "jx"])
+    assert fresh == name and fresh is not name
+    # a dict's keys are its tree's static data: the same string twice, or two equal strings
+    tree = lambda a, b, n=3: jax.tree.flatten(({a: np.zeros(n)}, {b: np.zeros(n)}))
+    shared, copied, other = tree(name, name), tree(name, fresh), tree(name, "native")
+    assert pickle.dumps(shared[1]) != pickle.dumps(copied[1])  # what the key was taken from before
+    prog = StoredProgram(lambda a, b: a, "test_key")
+    key = lambda flat: prog.key(flat[1], flat[0])
+    assert key(shared) == key(copied)
+    assert key(shared) != key(other)  # a different value is a different program
+    assert key(shared) != key(tree(name, name, 4))  # and so is a shape
+    static = lambda s: StoredProgram(lambda a, b: a, "test_key", static=(name, s)).key(shared[1], shared[0])
+    assert static(name) == static(fresh) and static(name) != static("native")
+
+
 def test_the_compilation_cache_keeps_small_programs_too(tmp_path):
     """A run compiles hundreds of small programs (eager ops, keys) beside its big ones; a repeated run only
     skips compiling them if they are cached, however fast they compiled (measured: docs/performance.md)."""
