@@ -6,6 +6,8 @@ import sys
 import textwrap
 from pathlib import Path
 
+import pytest
+
 from conftest import free_port
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -307,3 +309,31 @@ def test_runs_over_two_processes_equal_one_process():
     results = _two_processes(PROCESSES, {"XLA_FLAGS": toy_flags(2)})
     for k, (rc, out, err) in enumerate(results):
         assert rc == 0 and f"PROCESSES OK {k}" in out, f"process {k}: {err[-3000:]}"
+
+
+@pytest.mark.slow  # two MJX runs at the smoke preset under the suite's XLA flags: about 10 minutes on 2 cores
+@pytest.mark.timeout(1500)
+def test_a_resumed_run_reads_the_programs_the_first_run_stored(tmp_path):
+    """End to end on MJX: a run's resumed evaluation (``results.json`` moved away, ``--resume``) finds every
+    program in the store the first run filled and stores none of its own (before the key ignored pickle's
+    memo it traced and stored the target's evaluation again), and reports what the first run reported."""
+    import json
+
+    cache = tmp_path / "cache"
+    env = _env({"MJX_HEXAPOD_CACHE": str(cache), "MJX_HEXAPOD_EXPORT": "1"})
+    out = tmp_path / "run"
+
+    def run(*args):
+        p = subprocess.run([sys.executable, str(ROOT / "experiments" / "transfer.py"), *args, "--no-progress"],
+                           capture_output=True, text=True, env=env, cwd=ROOT, timeout=1200)
+        assert p.returncode == 0, p.stderr[-3000:]
+
+    run("--preset", "smoke", "--backend", "mjx", "--experiment.video", "false", "--out", str(out))
+    stored = sorted(p.name for p in (cache / "exported").iterdir())
+    assert stored and all(name.endswith(".pkl") for name in stored), stored
+    first = json.loads((out / "results.json").read_text())
+    (out / "results.json").rename(tmp_path / "first_results.json")
+    run("--resume", str(out))
+    assert sorted(p.name for p in (cache / "exported").iterdir()) == stored  # nothing traced and stored anew
+    again = json.loads((out / "results.json").read_text())
+    assert {k for k in first if first[k] != again.get(k)} <= {"timings", "chunks"}
