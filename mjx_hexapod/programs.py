@@ -73,13 +73,13 @@ def folder() -> Path | None:
 
 
 def value_bytes(obj) -> bytes:
-    """``obj`` pickled without pickle's memo, so that equal values give equal bytes whichever objects they
-    share: the usual pickle writes a second reference to one object as a back-reference, and a copy of it
-    in full, so a config read back from a checkpoint (``"mjx"`` a fresh string, not the one the code
-    interned) would give a resumed run a new key for the same program, and the program traced again."""
+    """``obj`` pickled without pickle's memo, so equal values give equal bytes whether or not they are one
+    object: pickle writes an object it has seen before as a back-reference, so a fresh run's config (the
+    code's own ``"mjx"`` string twice) and a resumed run's (two equal strings read back) pickled apart, and
+    the resumed run traced its evaluation again. A cycle raises ValueError."""
     buf = io.BytesIO()
     pickler = pickle.Pickler(buf, protocol=pickle.HIGHEST_PROTOCOL)
-    pickler.fast = True  # no memo (the values here hold no cycles)
+    pickler.fast = True  # no memo
     pickler.dump(obj)
     return buf.getvalue()
 
@@ -147,8 +147,8 @@ class StoredProgram:
             return None
         try:
             key = self.key(treedef, leaves)
-        except (pickle.PicklingError, TypeError, AttributeError, ValueError, RecursionError):
-            # static data that cannot be pickled, or (no memo) holds a cycle
+        except (pickle.PicklingError, TypeError, AttributeError, ValueError):  # static data not picklable
+            # (ValueError: a cycle, which pickling without the memo cannot write)
             return None
         if key not in self._calls and key not in self._off:
             path = where / f"{key}.pkl"
