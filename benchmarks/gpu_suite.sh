@@ -20,7 +20,8 @@
 # study gets SIGINT after S seconds, finishes its chunk, checkpoints and is continued by the next call
 # (the machine keeps RUN between calls while it is warm; otherwise carry it back: the call leaves
 # OUT/study-run.tgz; extract it here, e.g. `tar xzf FILES_AT/study-run.tgz -C runs`, and name the folder in the
-# next call's carry, or keep the tgz in the checkout and name it in STUDY_TGZ).
+# next call's carry, or keep the tgz in the checkout and name it in STUDY_TGZ). While the study runs,
+# OUT/study-run-partial.tgz is RUN as it stood up to PARTIAL_EVERY (40) seconds before, for a call cut short.
 #
 # Needs, beside the checkout: .wheels/ (MuJoCo for the offline host, docs/gpu.md); for `bench`,
 # .baseline/ (version 0.1 of this repository: `git archive 6e00dc5 | tar -x -C .baseline`); for
@@ -76,9 +77,17 @@ study)
       echo "unpacked $run from $STUDY_TGZ"
     fi
   fi
+  # PARTIAL_EVERY (header): a call cut short still returns the last copy
+  (while sleep "${PARTIAL_EVERY:-40}"; do
+    [ -d "$run" ] && tar czf "$out/partial.tmp" -C "$(dirname "$run")" "$(basename "$run")" 2>/dev/null \
+      && mv "$out/partial.tmp" "$out/study-run-partial.tgz"
+  done) &
+  copier=$!
+  trap 'kill $copier $sampler 2>/dev/null' EXIT
   timeout -s INT -k 100 "${STOP_AFTER:-100000}" \
     python experiments/study.py --preset study --experiment.video false --out "$run" --no-progress "${@:4}"
   echo "study exit $?"
+  kill $copier 2>/dev/null; wait $copier 2>/dev/null; rm -f "$out/partial.tmp" "$out/study-run-partial.tgz"
   # the persistent compilation cache, for the next call's CACHE_TGZ
   [ -d "$MJX_HEXAPOD_CACHE" ] && tar czf "$out/jax-cache.tgz" -C "$MJX_HEXAPOD_CACHE" . && ls -l "$out/jax-cache.tgz"
   # the whole folder back as one file: extracted here, it is carried to a fresh machine to continue the study
