@@ -441,9 +441,70 @@ def results_markdown(results: dict, figures_dir: Path | None = None, title: str 
                   "re-simulated from different starts (start noise in the difference: see `share0`). \"Final best "
                   "validated\": each seed's best final gait with transfer against without, chosen and scored on fresh "
                   "starts (the validation; uncorrected p), - where it was not made.", ""]
+        if REFERENCE in conds:
+            lines += against_reference_table({n: results[lab] for n, lab in conds.items()}, REFERENCE)
     if figures_dir is not None:
         lines += figures(results, Path(figures_dir))
     return "\n".join(lines) + "\n"
+
+
+REFERENCE = "default"
+
+# what a condition is compared on against the reference, seed by seed: (column, where the per-seed values are)
+REFERENCE_COLUMNS = (("flat best, GA records", lambda r: np.asarray(r["source"]["best"], float)[:, -1]),
+                     ("flat best re-simulated, 4 x E new starts", lambda r: _source_look(r, "fresh_starts")),
+                     ("flat best re-simulated, converged", lambda r: _source_look(r, "converged")),
+                     ("final best validated, transfer", lambda r: _validated(r, "target_transfer")),
+                     ("final best validated, scratch", lambda r: _validated(r, "target_scratch")))
+
+
+def _source_look(res: dict, check: str):
+    """The best flat gaits re-simulated by ``check``: the newest post-hoc look with them, else the run's own."""
+    looks = [v["fidelity"] for _, v in sorted(res.get("_posthoc_looks", {}).items())
+             if check in (v["fidelity"].get("source") or {})]
+    fid = looks[-1] if looks else (res.get("fidelity") or {})
+    rec = (fid.get("source") or {}).get(check)
+    return np.asarray(rec["re"], float) if rec else None
+
+
+def _validated(res: dict, group: str):
+    """The validated final gaits' scores of ``group``, from the validation the ablation table shows."""
+    _, val = table_looks(res, {"final": [], "initial": []})
+    return np.asarray(val[group]["fitness"], float) if val else None
+
+
+def against_reference_table(conds: dict, reference: str = REFERENCE) -> list:
+    """Markdown lines: each condition of one study against ``reference``, paired by seed, on the search
+    itself (the best flat gaits, in the GA's records and simulated again) and on the validated final target
+    gaits (:data:`REFERENCE_COLUMNS`). A cell gives the two means, the mean difference and the exact
+    Wilcoxon p (uncorrected); "same runs" where the condition's values equal the reference's seed for seed
+    (a condition that took over the reference's source task or scratch runs, looked at deterministically);
+    "-" where either lacks the look or the seed counts differ. Seed i of every condition is paired with seed
+    i of the reference: the study runs every condition with the same seeds."""
+    from mjx_hexapod import metrics
+
+    ref = conds[reference]
+    lines = [f"Each condition against `{reference}`, paired by seed (condition vs {reference}, difference, exact "
+             "two-sided Wilcoxon p, uncorrected): the search itself (the best flat gaits of the last source "
+             "generation, as recorded and simulated again) and the validated final target gaits, with and without "
+             "transfer. \"same runs\": equal seed for seed (the condition took over those runs).", "",
+             "| condition | " + " | ".join(c for c, _ in REFERENCE_COLUMNS) + " |",
+             "|---|" + "---|" * len(REFERENCE_COLUMNS)]
+    for name, res in conds.items():
+        if name == reference:
+            continue
+        cells = []
+        for _, get in REFERENCE_COLUMNS:
+            a, b = get(res), get(ref)
+            if a is None or b is None or len(a) != len(b) or not len(a):
+                cells.append("-")
+            elif np.array_equal(a, b):
+                cells.append("same runs")
+            else:
+                t = metrics.paired_test(a, b)
+                cells.append(f"{a.mean():.2f} vs {b.mean():.2f}, {(a - b).mean():+.2f} (p {t['p_value']:.2g})")
+        lines.append(f"| {name} | " + " | ".join(cells) + " |")
+    return lines + [""]
 
 
 def table_looks(res: dict, own: dict) -> tuple[dict, dict | None]:

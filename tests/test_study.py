@@ -430,3 +430,32 @@ def test_a_study_over_two_processes_equals_one_process(tmp_path):
         assert strip(tmp_path / "one" / name) == strip(tmp_path / "two" / name) == strip(other / name)
     again = study_run("again", tmp_path / "two", 2)
     assert all(r[0].count("done already") == 2 for r in again), [r[0] for r in again]
+
+
+def test_each_condition_is_compared_with_the_reference_seed_by_seed():
+    """Hand-made results: a condition with its own source runs gets means, difference and scipy's exact p
+    against `default`; one that took over `default`'s source runs reads "same runs"; a missing look reads -."""
+    from scipy.stats import wilcoxon
+
+    def res(src_last, fresh, validated_t, validated_s):
+        best = [[0.0, x] for x in src_last]  # [seeds, generations]
+        return {"source": {"best": best},
+                "fidelity": {"source": {"fresh_starts": {"ga": src_last, "re": fresh}}} if fresh else None,
+                "validation": {"target_transfer": {"fitness": validated_t},
+                               "target_scratch": {"fitness": validated_s}}}
+
+    ref_src, ref_fresh = [4.0, 4.5, 5.0, 4.2, 4.8, 4.1], [3.9, 4.4, 4.8, 4.1, 4.6, 4.0]
+    own_src = [a + d for a, d in zip(ref_src, [0.3, -0.1, 0.25, 0.4, -0.05, 0.15])]  # no ties
+    val_t, val_s = [3.0, 3.2, 3.1, 2.9, 3.3, 3.0], [3.1, 3.0, 3.2, 3.0, 3.1, 2.9]
+    conds = {"default": res(ref_src, ref_fresh, val_t, val_s),
+             "own": res(own_src, None, [v - d for v, d in zip(val_t, [0.1, 0.3, -0.2, 0.15, 0.05, 0.25])], val_s),
+             "taken": res(ref_src, ref_fresh, val_t, val_s)}
+    lines = study.against_reference_table(conds)
+    rows = {ln.split(" | ")[0][2:]: ln.strip("| ").split(" | ")[1:] for ln in lines if ln.startswith("| ")}
+    assert set(rows) == {"condition", "own", "taken"}  # the reference gets no row of its own
+    assert rows["taken"] == ["same runs", "same runs", "-", "same runs", "same runs"]  # no converged look here
+    src_cell, fresh_cell, conv_cell, vt_cell, vs_cell = rows["own"]
+    p = wilcoxon(own_src, ref_src, method="exact").pvalue
+    assert src_cell == f"{sum(own_src) / 6:.2f} vs {sum(ref_src) / 6:.2f}, +0.16 (p {p:.2g})"
+    assert fresh_cell == "-" and conv_cell == "-" and vs_cell == "same runs"
+    assert vt_cell.endswith(f"-0.11 (p {wilcoxon(conds['own']['validation']['target_transfer']['fitness'], val_t, method='exact').pvalue:.2g})")
