@@ -480,9 +480,8 @@ def against_reference_table(conds: dict, reference: str = REFERENCE) -> list:
     Wilcoxon p (uncorrected); "same runs" where the condition's values equal the reference's seed for seed
     (a condition that took over the reference's source task or scratch runs, looked at deterministically);
     "-" where either lacks the look or the seed counts differ. Seed i of every condition is paired with seed
-    i of the reference: the study runs every condition with the same seeds."""
-    from mjx_hexapod import metrics
-
+    i of the reference: the study runs every condition with the same seeds. A second table gives the
+    validated final gaits simulated again (:func:`_final_look`) the same way, condition - reference."""
     ref = conds[reference]
     lines = [f"Each condition against `{reference}`, paired by seed (condition vs {reference}, difference, exact "
              "two-sided Wilcoxon p, uncorrected): the search itself (the best flat gaits of the last source "
@@ -493,18 +492,49 @@ def against_reference_table(conds: dict, reference: str = REFERENCE) -> list:
     for name, res in conds.items():
         if name == reference:
             continue
-        cells = []
-        for _, get in REFERENCE_COLUMNS:
-            a, b = get(res), get(ref)
-            if a is None or b is None or len(a) != len(b) or not len(a):
-                cells.append("-")
-            elif np.array_equal(a, b):
-                cells.append("same runs")
-            else:
-                t = metrics.paired_test(a, b)
-                cells.append(f"{a.mean():.2f} vs {b.mean():.2f}, {(a - b).mean():+.2f} (p {t['p_value']:.2g})")
+        cells = [_paired_cell(get(res), get(ref)) for _, get in REFERENCE_COLUMNS]
         lines.append(f"| {name} | " + " | ".join(cells) + " |")
+    checks = [c for c in SECOND_LOOK if any(_final_look(r, g, c) is not None for r in conds.values()
+                                             for g in SECOND_LOOK_GROUPS["final"])]
+    if not checks:
+        return lines + [""]
+    lines += ["", f"The final best gaits of the last columns simulated again (the look that fills the ablation "
+              f"table's final columns), condition - {reference} seed by seed, exact Wilcoxon p (uncorrected). "
+              "Native MuJoCo gives the same gaits the same numbers in every look; MJX, where it is the other "
+              "backend, need not across looks made at different times or in other batches, so \"same runs\" "
+              "can be missing there.", "",
+              "| condition, runs | " + " | ".join(SECOND_LOOK[c] for c in checks) + " |",
+              "|---|" + "---|" * len(checks)]
+    for name, res in conds.items():
+        for group in SECOND_LOOK_GROUPS["final"] if name != reference else ():
+            cells = [_paired_cell(_final_look(res, group, c), _final_look(ref, group, c), means=False)
+                     for c in checks]
+            lines.append(f"| {name}, {group.split('_')[1]} | " + " | ".join(cells) + " |")
     return lines + [""]
+
+
+def _paired_cell(a, b, means: bool = True) -> str:
+    """One cell of :func:`against_reference_table`: ``a`` against ``b`` seed by seed."""
+    from mjx_hexapod import metrics
+
+    if a is None or b is None or len(a) != len(b) or not len(a):
+        return "-"
+    if np.array_equal(a, b):
+        return "same runs"
+    head = f"{a.mean():.2f} vs {b.mean():.2f}, " if means else ""
+    return f"{head}{(a - b).mean():+.2f} (p {metrics.paired_test(a, b)['p_value']:.2g})"
+
+
+def _final_look(res: dict, group: str, check: str):
+    """The final best gaits of ``group`` re-simulated by ``check``, from the look :func:`table_looks` shows
+    for them (a post-hoc look that validated, else the newest other post-hoc look, else the run's own)."""
+    posthoc = res.get("_posthoc_looks", {})
+    checked = [n for n in sorted(posthoc) if posthoc[n].get("validation")]
+    plain = [n for n in sorted(posthoc) if not posthoc[n].get("validation")]
+    name = (checked or plain or [None])[-1]
+    fid = posthoc[name]["fidelity"] if name else (res.get("fidelity") or {})
+    rec = (fid.get(group) or {}).get(check)
+    return np.asarray(rec["re"], float) if rec else None
 
 
 def table_looks(res: dict, own: dict) -> tuple[dict, dict | None]:

@@ -459,3 +459,17 @@ def test_each_condition_is_compared_with_the_reference_seed_by_seed():
     assert src_cell == f"{sum(own_src) / 6:.2f} vs {sum(ref_src) / 6:.2f}, +0.16 (p {p:.2g})"
     assert fresh_cell == "-" and conv_cell == "-" and vs_cell == "same runs"
     assert vt_cell.endswith(f"-0.11 (p {wilcoxon(conds['own']['validation']['target_transfer']['fitness'], val_t, method='exact').pvalue:.2g})")
+    assert not any(ln.startswith("| condition, runs") for ln in lines)  # no final gaits re-simulated: no table
+
+    # the final gaits re-simulated: a second table, one row per condition and group, condition - default
+    final = lambda t, s: {"target_transfer": {"converged": {"ga": t, "re": t}},
+                          "target_scratch": {"converged": {"ga": s, "re": s}}}
+    conds["default"]["fidelity"].update(final(val_t, val_s))
+    conds["own"]["fidelity"] = final(own_src, val_s)
+    lines = study.against_reference_table(conds)
+    head = next(i for i, ln in enumerate(lines) if ln.startswith("| condition, runs"))
+    assert lines[head] == f"| condition, runs | {study.SECOND_LOOK['converged']} |"
+    rows = dict(ln.strip("| ").split(" | ") for ln in lines[head + 2:] if ln.startswith("| "))
+    p = wilcoxon(own_src, val_t, method="exact").pvalue
+    assert rows == {"own, transfer": f"{(sum(own_src) - sum(val_t)) / 6:+.2f} (p {p:.2g})", "own, scratch": "same runs",
+                    "taken, transfer": "-", "taken, scratch": "-"}
