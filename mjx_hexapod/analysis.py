@@ -240,3 +240,39 @@ def second_look_rows(res: dict, which: str = "final") -> list:
             sc = np.asarray(fid[gs][check]["re"], float)
             rows.append((label, float(t.mean()), float(sc.mean()), metrics.paired_stats(t, sc)))
     return rows
+
+
+# The fidelity issue's bars on the best gaits' re-evaluations ("Done when"): (bar, check(s), group(s), test)
+FIDELITY_GROUPS = ("source", "target_transfer", "target_scratch")
+FIDELITY_BARS = (
+    ("median drop <= 5%, other backend", "other_backend", FIDELITY_GROUPS, lambda r: r["median_drop"] <= 0.05),
+    ("median drop <= 5%, converged solver", "converged", FIDELITY_GROUPS, lambda r: r["median_drop"] <= 0.05),
+    ("worst drop <= 15%, other backend", "other_backend", FIDELITY_GROUPS, lambda r: r["worst_drop"] <= 0.15),
+    ("worst drop <= 15%, converged solver", "converged", FIDELITY_GROUPS, lambda r: r["worst_drop"] <= 0.15),
+    ("no best gait fails, other backend", "other_backend", FIDELITY_GROUPS, lambda r: r["failed_gaits"] == 0),
+    ("no best gait fails, converged solver", "converged", FIDELITY_GROUPS, lambda r: r["failed_gaits"] == 0),
+    ("at most 10% of unseen-terrain rollouts fail", "unseen_terrains", FIDELITY_GROUPS[1:],
+     lambda r: r["failed_rollouts"] <= 0.10 * r["rollouts"]),
+)
+
+
+def _bar_value(bar: str, rec: dict) -> str:
+    if "median" in bar:
+        return f"{100 * rec['median_drop']:+.1f}%"
+    if "worst" in bar:
+        return f"{100 * rec['worst_drop']:+.1f}%"
+    if "unseen" in bar:
+        return f"{rec['failed_rollouts']} of {rec['rollouts']} ({100 * rec['failed_rollouts'] / rec['rollouts']:.1f}%)"
+    return f"{rec['failed_gaits']} of {len(rec['re'])} gaits"
+
+
+def fidelity_bars(fidelity: dict) -> list:
+    """The fidelity issue's bars (:data:`FIDELITY_BARS`) on a fidelity section (``results.json``'s
+    ``fidelity``, or a post-hoc look's): ``[(bar, {group: value text}, met)]``, ``met`` True where every group
+    with the check passes, False where one fails, None where no group has the check. No simulation."""
+    rows = []
+    for bar, check, groups, ok in FIDELITY_BARS:
+        recs = {g: fidelity[g][check] for g in groups if check in (fidelity.get(g) or {})}
+        rows.append((bar, {g: _bar_value(bar, r) for g, r in recs.items()},
+                     all(ok(r) for r in recs.values()) if recs else None))
+    return rows

@@ -492,3 +492,42 @@ def test_fidelity_benchmark_looks_at_a_run_folder_and_keeps_its_stage_timings(sm
     assert set(look["timings"]) == {f"{s}_s" for s in stages} and all(v > 0 for v in look["timings"].values())
     printed = capsys.readouterr().out
     assert "same_starts median" in printed and printed.rstrip().splitlines()[-1].startswith("seconds: initial_check")
+
+
+def test_the_fidelity_bars_on_hand_made_checks(tmp_path, capsys, monkeypatch):
+    """Each bar of the fidelity issue passes or fails on hand-made records exactly at its threshold, reads
+    None where no group has the check, and the script prints the same table for a study's condition."""
+    rec = lambda med, worst, gaits=0, failed=0, rollouts=100: {"re": [1.0] * 4, "median_drop": med,
+                                                               "worst_drop": worst, "failed_gaits": gaits,
+                                                               "failed_rollouts": failed, "rollouts": rollouts}
+    fid = {"source": {"other_backend": rec(0.05, 0.15), "converged": rec(0.01, 0.02)},
+           "target_transfer": {"other_backend": rec(-0.02, 0.151), "converged": rec(0.051, 0.10, gaits=1),
+                               "unseen_terrains": rec(0.1, 0.3, failed=10)},
+           "target_scratch": {"other_backend": rec(0.0, 0.0), "converged": rec(0.0, 0.0),
+                              "unseen_terrains": rec(0.0, 0.0, failed=11)}}
+    met = {bar: ok for bar, _, ok in analysis.fidelity_bars(fid)}
+    assert met == {"median drop <= 5%, other backend": True, "median drop <= 5%, converged solver": False,
+                   "worst drop <= 15%, other backend": False, "worst drop <= 15%, converged solver": True,
+                   "no best gait fails, other backend": True, "no best gait fails, converged solver": False,
+                   "at most 10% of unseen-terrain rollouts fail": False}
+    values = {bar: v for bar, v, _ in analysis.fidelity_bars(fid)}
+    assert values["at most 10% of unseen-terrain rollouts fail"] == {"target_transfer": "10 of 100 (10.0%)",
+                                                                   "target_scratch": "11 of 100 (11.0%)"}
+    assert values["no best gait fails, converged solver"]["target_transfer"] == "1 of 4 gaits"
+    del fid["target_scratch"]["unseen_terrains"]
+    fid["target_transfer"]["unseen_terrains"]["failed_rollouts"] = 10  # exactly 10%: met
+    assert analysis.fidelity_bars(fid)[-1][2] is True
+    assert analysis.fidelity_bars({"source": {}})[0] == ("median drop <= 5%, other backend", {}, None)
+
+    # the script, on a one-condition study folder
+    study = tmp_path / "study"
+    (study / "default").mkdir(parents=True)
+    (study / "study.json").write_text(json.dumps({"conditions": {"default": {"folder": "default"}}}))
+    (study / "default" / "results.json").write_text(json.dumps({"fidelity": fid}))
+    fidelity_bars = _benchmark("fidelity_bars")
+    monkeypatch.setattr(sys, "argv", ["fidelity_bars.py", str(study), "--json", str(tmp_path / "bars.json")])
+    fidelity_bars.main()
+    text = capsys.readouterr().out
+    assert "## study/default (the run's own check)" in text
+    assert "| worst drop <= 15%, other backend | +15.0% | +15.1% | +0.0% | no |" in text
+    assert json.loads((tmp_path / "bars.json").read_text())["study/default"][-1][2] is True
