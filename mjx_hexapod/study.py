@@ -261,6 +261,20 @@ def _fmt_metric(m: dict) -> str:
             f"p = {m['p_value']:.3g} ({holm}floor {m['min_p']:.3g})")
 
 
+LEVELLED = 0.01  # Fig. 10's curve has levelled off when its last tenth of generations adds less than this share
+
+
+def fig10_shape(curve) -> tuple[bool, int, float]:
+    """Whether a best-fitness curve over generations (Fig. 10) rises (its end more than 1% above its start),
+    the generations of its last tenth (at least 1), and the share of the whole rise they add (0 where it
+    does not rise); below :data:`LEVELLED` the curve has levelled off."""
+    curve = np.asarray(curve, float)
+    tail = max(1, (len(curve) - 1) // 10)
+    rise = curve[-1] - curve[0]
+    rises = bool(curve[-1] > curve[0] + 0.01 * abs(curve[0]))
+    return rises, tail, float((curve[-1] - curve[-1 - tail]) / rise) if rises else 0.0
+
+
 def claim_rows(res: dict) -> list:
     """The paper's claims, each with our number and whether it holds here."""
     m, v = res["metrics"], res["verdict"]
@@ -269,11 +283,14 @@ def claim_rows(res: dict) -> list:
     g = len(res["evaluations"]) - 1
     share = three_posture_share(res)
     lengths = res["best_gaits"]["source"]["length"]
+    curve = src.mean(axis=0)
+    rises, tail, tail_share = fig10_shape(curve)
     rows = [
         ("Fig. 10: the best fitness on flat ground rises and levels off",
          f"best (mean of {seeds} seeds) {src[:, 0].mean():.2f} -> {src[:, g // 2].mean():.2f} (half way) -> "
-         f"{src[:, -1].mean():.2f} (generation {g})",
-         "yes" if src[:, -1].mean() > 1.01 * src[:, 0].mean() else "no"),
+         f"{src[:, -1].mean():.2f} (generation {g})"
+         + (f"; {100 * tail_share:.1f}% of the rise in the last {tail} generations" if rises else ""),
+         ("yes" if tail_share < LEVELLED else "partly: still rising") if rises else "no"),
         ("Fig. 11: 3-posture individuals reach about 80% and stay", f"{100 * share:.0f}% at generation {g}",
          "yes" if share >= 0.7 else ("partly" if share > 0.4 else "no")),
         ("Fig. 11: the best individual has 3 postures",

@@ -3,6 +3,7 @@
 import json
 import shutil
 
+import numpy as np
 import pytest
 
 from mjx_hexapod import cli, study
@@ -473,3 +474,20 @@ def test_each_condition_is_compared_with_the_reference_seed_by_seed():
     p = wilcoxon(own_src, val_t, method="exact").pvalue
     assert rows == {"own, transfer": f"{(sum(own_src) - sum(val_t)) / 6:+.2f} (p {p:.2g})", "own, scratch": "same runs",
                     "taken, transfer": "-", "taken, scratch": "-"}
+
+
+def test_fig10_levels_off_only_when_its_last_tenth_adds_under_one_percent_of_the_rise():
+    """Hand-made curves over 0..100 generations: a plateau levels off, a steady climb does not, a flat or
+    falling curve does not rise; the tail is the last tenth of the generations."""
+    g = np.arange(101)
+    plateau = 1.0 + 3.0 * (1 - np.exp(-g / 10))  # the last ten generations add e^-9 - e^-10 of the rise
+    assert study.fig10_shape(plateau)[:2] == (True, 10) and study.fig10_shape(plateau)[2] < 1e-3
+    climb = 1.0 + 0.03 * g  # every generation adds the same: the last tenth adds 10%
+    assert study.fig10_shape(climb) == (True, 10, pytest.approx(0.1))
+    assert study.fig10_shape(np.full(101, 2.0)) == (False, 10, 0.0)
+    assert study.fig10_shape(2.0 - 0.01 * g)[0] is False
+    assert study.fig10_shape([1.0, 3.0]) == (True, 1, 1.0)  # one generation: the tail is it
+    # either side of the 1% bar: a rise of 1.0 over 90 generations, then 0.009 or 0.0105 more over the last ten
+    for extra, levelled in ((0.009, True), (0.0105, False)):
+        curve = np.r_[np.linspace(1.0, 2.0, 91), 2.0 + np.linspace(0, extra, 11)[1:]]
+        assert (study.fig10_shape(curve)[2] < study.LEVELLED) is levelled
