@@ -518,8 +518,9 @@ def against_reference_table(conds: dict, reference: str = REFERENCE) -> list:
     lines += ["", f"The final best gaits of the last columns simulated again (the look that fills the ablation "
               f"table's final columns), condition - {reference} seed by seed, exact Wilcoxon p (uncorrected). "
               "Native MuJoCo gives the same gaits the same numbers in every look; MJX, where it is the other "
-              "backend, need not across looks made at different times or in other batches, so \"same runs\" "
-              "can be missing there.", "",
+              "backend, only in looks that batch them alike (looks made before 2026-12-17 batched each group "
+              "apart: `docs/design.md`, \"The other backend's look is one draw\"), so \"same runs\" can be "
+              "missing there.", "",
               "| condition, runs | " + " | ".join(SECOND_LOOK[c] for c in checks) + " |",
               "|---|" + "---|" * len(checks)]
     for name, res in conds.items():
