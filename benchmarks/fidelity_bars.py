@@ -19,10 +19,11 @@ from mjx_hexapod.analysis import FIDELITY_GROUPS, fidelity_bars
 from mjx_hexapod.study import load_results
 
 
-def bars_markdown(label: str, fidelity: dict, source: str) -> list:
+def bars_markdown(label: str, rows: list, source: str) -> list:
+    """A table of :func:`fidelity_bars`' ``rows`` for one run."""
     lines = [f"## {label} ({source})", "", "| bar | " + " | ".join(FIDELITY_GROUPS) + " | met |",
              "|---|" + "---|" * (len(FIDELITY_GROUPS) + 1)]
-    for bar, values, met in fidelity_bars(fidelity):
+    for bar, values, met in rows:
         lines.append(f"| {bar} | " + " | ".join(values.get(g, "-") for g in FIDELITY_GROUPS) + " | "
                      + {True: "yes", False: "no", None: "-"}[met] + " |")
     return lines + [""]
@@ -48,8 +49,9 @@ def main():
         if not fid:
             print(f"## {label}: no fidelity check\n")
             continue
-        print("\n".join(bars_markdown(label, fid, source)), flush=True)
-        out[label] = [list(r) for r in fidelity_bars(fid)]
+        rows = fidelity_bars(fid)
+        print("\n".join(bars_markdown(label, rows, source)), flush=True)
+        out[label] = [list(r) for r in rows]
     if a.json:
         a.json.write_text(json.dumps(out, indent=1))
 

@@ -242,28 +242,28 @@ def second_look_rows(res: dict, which: str = "final") -> list:
     return rows
 
 
-# The fidelity issue's bars on the best gaits' re-evaluations ("Done when"): (bar, check(s), group(s), test)
+# The fidelity issue's bars on the best gaits' re-evaluations ("Done when"): (bar, check, groups, measure, limit);
+# a bar is met where every group's measure is at most the limit
 FIDELITY_GROUPS = ("source", "target_transfer", "target_scratch")
 FIDELITY_BARS = (
-    ("median drop <= 5%, other backend", "other_backend", FIDELITY_GROUPS, lambda r: r["median_drop"] <= 0.05),
-    ("median drop <= 5%, converged solver", "converged", FIDELITY_GROUPS, lambda r: r["median_drop"] <= 0.05),
-    ("worst drop <= 15%, other backend", "other_backend", FIDELITY_GROUPS, lambda r: r["worst_drop"] <= 0.15),
-    ("worst drop <= 15%, converged solver", "converged", FIDELITY_GROUPS, lambda r: r["worst_drop"] <= 0.15),
-    ("no best gait fails, other backend", "other_backend", FIDELITY_GROUPS, lambda r: r["failed_gaits"] == 0),
-    ("no best gait fails, converged solver", "converged", FIDELITY_GROUPS, lambda r: r["failed_gaits"] == 0),
-    ("at most 10% of unseen-terrain rollouts fail", "unseen_terrains", FIDELITY_GROUPS[1:],
-     lambda r: r["failed_rollouts"] <= 0.10 * r["rollouts"]),
+    ("median drop <= 5%, other backend", "other_backend", FIDELITY_GROUPS, "median_drop", 0.05),
+    ("median drop <= 5%, converged solver", "converged", FIDELITY_GROUPS, "median_drop", 0.05),
+    ("worst drop <= 15%, other backend", "other_backend", FIDELITY_GROUPS, "worst_drop", 0.15),
+    ("worst drop <= 15%, converged solver", "converged", FIDELITY_GROUPS, "worst_drop", 0.15),
+    ("no best gait fails, other backend", "other_backend", FIDELITY_GROUPS, "failed_gaits", 0),
+    ("no best gait fails, converged solver", "converged", FIDELITY_GROUPS, "failed_gaits", 0),
+    ("at most 10% of unseen-terrain rollouts fail", "unseen_terrains", FIDELITY_GROUPS[1:], "failed_share", 0.10),
 )
 
 
-def _bar_value(bar: str, rec: dict) -> str:
-    if "median" in bar:
-        return f"{100 * rec['median_drop']:+.1f}%"
-    if "worst" in bar:
-        return f"{100 * rec['worst_drop']:+.1f}%"
-    if "unseen" in bar:
-        return f"{rec['failed_rollouts']} of {rec['rollouts']} ({100 * rec['failed_rollouts'] / rec['rollouts']:.1f}%)"
-    return f"{rec['failed_gaits']} of {len(rec['re'])} gaits"
+def _bar_measure(measure: str, rec: dict) -> tuple[float, str]:
+    """A fidelity record's ``measure`` (:data:`FIDELITY_BARS`) and its text."""
+    if measure == "failed_share":
+        n, of = rec["failed_rollouts"], rec["rollouts"]
+        return n / of, f"{n} of {of} ({100 * n / of:.1f}%)"
+    if measure == "failed_gaits":
+        return rec["failed_gaits"], f"{rec['failed_gaits']} of {len(rec['re'])} gaits"
+    return rec[measure], f"{100 * rec[measure]:+.1f}%"
 
 
 def fidelity_bars(fidelity: dict) -> list:
@@ -271,8 +271,8 @@ def fidelity_bars(fidelity: dict) -> list:
     ``fidelity``, or a post-hoc look's): ``[(bar, {group: value text}, met)]``, ``met`` True where every group
     with the check passes, False where one fails, None where no group has the check. No simulation."""
     rows = []
-    for bar, check, groups, ok in FIDELITY_BARS:
-        recs = {g: fidelity[g][check] for g in groups if check in (fidelity.get(g) or {})}
-        rows.append((bar, {g: _bar_value(bar, r) for g, r in recs.items()},
-                     all(ok(r) for r in recs.values()) if recs else None))
+    for bar, check, groups, measure, limit in FIDELITY_BARS:
+        values = {g: _bar_measure(measure, fidelity[g][check]) for g in groups if check in (fidelity.get(g) or {})}
+        rows.append((bar, {g: text for g, (_, text) in values.items()},
+                     all(v <= limit for v, _ in values.values()) if values else None))
     return rows

@@ -34,6 +34,7 @@ from pathlib import Path
 
 import numpy as np
 
+from mjx_hexapod import metrics
 from mjx_hexapod.analysis import SECOND_LOOK, SECOND_LOOK_GROUPS, second_look_rows
 from mjx_hexapod.config import Config, override
 
@@ -486,7 +487,7 @@ def _source_look(res: dict, check: str):
 
 def _validated(res: dict, group: str):
     """The validated final gaits' scores of ``group``, from the validation the ablation table shows."""
-    _, val = table_looks(res, {"final": [], "initial": []})
+    _, val = final_look(res)
     return np.asarray(val[group]["fitness"], float) if val else None
 
 
@@ -533,8 +534,6 @@ def against_reference_table(conds: dict, reference: str = REFERENCE) -> list:
 
 def _paired_cell(a, b, means: bool = True) -> str:
     """One cell of :func:`against_reference_table`: ``a`` against ``b`` seed by seed."""
-    from mjx_hexapod import metrics
-
     if a is None or b is None or len(a) != len(b) or not len(a):
         return "-"
     if np.array_equal(a, b):
@@ -544,14 +543,9 @@ def _paired_cell(a, b, means: bool = True) -> str:
 
 
 def _final_look(res: dict, group: str, check: str):
-    """The final best gaits of ``group`` re-simulated by ``check``, from the look :func:`table_looks` shows
-    for them (a post-hoc look that validated, else the newest other post-hoc look, else the run's own)."""
-    posthoc = res.get("_posthoc_looks", {})
-    checked = [n for n in sorted(posthoc) if posthoc[n].get("validation")]
-    plain = [n for n in sorted(posthoc) if not posthoc[n].get("validation")]
-    name = (checked or plain or [None])[-1]
-    fid = posthoc[name]["fidelity"] if name else (res.get("fidelity") or {})
-    rec = (fid.get(group) or {}).get(check)
+    """The final best gaits of ``group`` re-simulated by ``check``, from the look the report shows for them
+    (:func:`final_look`)."""
+    rec = ((final_look(res)[0].get("fidelity") or {}).get(group) or {}).get(check)
     return np.asarray(rec["re"], float) if rec else None
 
 
@@ -564,17 +558,25 @@ def table_looks(res: dict, own: dict) -> tuple[dict, dict | None]:
     gaits: a post-hoc look with them, else the run's own. A post-hoc native look re-validates
     deterministically: its scratch gaits get the same numbers in every condition that took over the same
     scratch runs, where MJX on a GPU need not."""
+    look, validation = final_look(res)
+    final = own["final"] if look is res else second_look_rows(look, "final")
     posthoc = res.get("_posthoc_looks", {})
-    checked = [n for n in sorted(posthoc) if posthoc[n].get("validation")]
-    plain = [n for n in sorted(posthoc) if not posthoc[n].get("validation")]
-    if checked:
-        final, validation = second_look_rows(posthoc[checked[-1]], "final"), posthoc[checked[-1]]["validation"]
-    else:
-        final = second_look_rows(posthoc[plain[-1]], "final") if plain else own["final"]
-        validation = res.get("validation")
-    with_initial = [n for n in plain if second_look_rows(posthoc[n], "initial")]
+    with_initial = [n for n in sorted(posthoc) if not posthoc[n].get("validation")
+                    and second_look_rows(posthoc[n], "initial")]
     initial = second_look_rows(posthoc[with_initial[-1]], "initial") if with_initial else own["initial"]
     return {"final": final, "initial": initial}, validation
+
+
+def final_look(res: dict) -> tuple[dict, dict | None]:
+    """The look at a run's final gaits that its report shows, ``(look, validation)``: the newest post-hoc look
+    that validated (``fidelity.py --validate``) with its validation, else the newest other post-hoc look, else
+    ``res`` itself, both with the run's own validation if any. ``look["fidelity"]`` holds the checks."""
+    posthoc = res.get("_posthoc_looks", {})
+    checked = [n for n in sorted(posthoc) if posthoc[n].get("validation")]
+    if checked:
+        return posthoc[checked[-1]], posthoc[checked[-1]]["validation"]
+    plain = sorted(posthoc)
+    return (posthoc[plain[-1]] if plain else res), res.get("validation")
 
 
 def validated_cell(val: dict | None) -> str:
