@@ -110,6 +110,8 @@ class FitnessConfig:
                               "version 0.1 capped at 0.35, where the fastest real gaits are)")
     launch_margin: float = F(0.12, "a torso higher than standing height + highest block + this [m] was launched")
     launch_speed: float = F(2.5, "a torso rising or falling faster than this [m/s] was launched")
+    fall_tilt_deg: float = F(90.0, "a torso tilted further than this from upright in any frame has fallen [deg] "
+                                   "(90: upside down, the paper's fall; less counts near-falls as falls)")
 
 
 @dataclasses.dataclass(frozen=True)
@@ -409,6 +411,7 @@ def validate(c: Config) -> Config:
     _check(fz.max_speed >= 0, "fitness.max_speed", fz.max_speed, ">= 0 m/s (0: no cap)")
     _check(fz.launch_margin > 0, "fitness.launch_margin", fz.launch_margin, "> 0 m")
     _check(fz.launch_speed > 0, "fitness.launch_speed", fz.launch_speed, "> 0 m/s")
+    _check(10.0 <= fz.fall_tilt_deg <= 90.0, "fitness.fall_tilt_deg", fz.fall_tilt_deg, "10..90 deg")
 
     _check(g.population >= 2, "mgg.population", g.population, ">= 2")
     _check(g.offspring >= 1, "mgg.offspring", g.offspring, ">= 1")

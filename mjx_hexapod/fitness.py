@@ -20,7 +20,8 @@ Failures are detected for what they are, first matching cause wins:
   ``fitness.launch_speed``: a solver glitch threw the robot, which walking
   never does (this replaces a cap on forward speed, which stood where the
   fastest real gaits are);
-* ``fallen``: the torso upside down in any frame;
+* ``fallen``: the torso upside down in any frame (tilted past ``fitness.fall_tilt_deg``
+  from upright, 90 by default; less counts a near-fall that recovered as a fall);
 * ``left_area``: the torso left the (tiled) rough ground.
 
 Robust evaluation (:func:`aggregate`): ``fitness.samples = E`` rollouts of
@@ -35,6 +36,7 @@ import dataclasses
 
 import jax
 import jax.numpy as jnp
+import numpy as np
 
 from mjx_hexapod.config import DEFAULT, Config
 from mjx_hexapod.rollout import Trajectory
@@ -86,6 +88,13 @@ def torso_axes(quat):
     return forward, up
 
 
+def fall_cos(config: Config = DEFAULT) -> float:
+    """The torso's up-vector height below which it has fallen: cos(``fitness.fall_tilt_deg``), exactly 0 at
+    90 degrees (upside down)."""
+    tilt = float(config.fitness.fall_tilt_deg)
+    return 0.0 if tilt == 90.0 else float(np.cos(np.radians(tilt)))
+
+
 def fitness(traj: Trajectory, config: Config = DEFAULT, area_half_width: float = jnp.inf,
             launch_height: float = jnp.inf) -> Fitness:
     """Eq. (2) and the failure cause of every rollout of ``traj`` (any batch shape, one sample each)."""
@@ -114,7 +123,7 @@ def fitness(traj: Trajectory, config: Config = DEFAULT, area_half_width: float =
         diverged = diverged | (dist > fz.max_speed * config.walk_steps * config.control.timestep)
     launched = ~diverged & ((jnp.asarray(traj.max_height) > launch_height)
                             | (jnp.asarray(traj.max_vz) > fz.launch_speed))
-    fallen = ~diverged & ~launched & jnp.any(up_z < 0.0, -1)
+    fallen = ~diverged & ~launched & jnp.any(up_z < fall_cos(config), -1)
     left = ~diverged & ~launched & ~fallen & jnp.any(jnp.max(jnp.abs(pos[..., :2]), -1) > area_half_width, -1)
     failed = diverged | launched | fallen | left
     clean = lambda v: jnp.where(failed, 0.0, v)

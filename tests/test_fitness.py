@@ -87,6 +87,22 @@ def test_first_cause_wins():
     assert (int(g.launched[0]), int(g.fallen[0])) == (1, 0)
 
 
+def test_a_near_fall_counts_as_a_fall_only_past_fall_tilt_deg():
+    """A torso that pitches 70 deg and comes back is upright at the default (a fall is upside down) and fallen
+    with fitness.fall_tilt_deg 60; at 80 it is not; upside down is fallen at every setting."""
+    t = traj([0.3, 0.0], frames=5)
+    a = np.radians(70.0)
+    t.body_quat[0, 2] = [np.cos(a / 2), 0.0, np.sin(a / 2), 0.0]  # frame 2: 70 deg about y
+    at = lambda deg: override(CFG, {"fitness.fall_tilt_deg": deg})
+    assert fit(t).failures[0] == 0 and fit(t, at(80.0)).failures[0] == 0
+    f = fit(t, at(60.0))
+    assert (int(f.fallen[0]), float(f.total[0])) == (1, CFG.fitness.worst)
+    for deg in (90.0, 60.0, 30.0):
+        assert int(fit(traj([0.3, 0.0], flip=True), at(deg)).fallen[0]) == 1
+    with pytest.raises(mh.ConfigError, match="fitness.fall_tilt_deg"):
+        at(120.0)
+
+
 def test_a_fast_walk_is_not_a_failure_unless_capped():
     fast = traj([5.0, 0.0])  # 5 m in the episode: well above 0.35 m/s
     assert fit(fast).failures[0] == 0
