@@ -17,7 +17,8 @@ failures by cause; and per look, over both groups, whether the gaits fall on the
 on starts of their own, with a permutation p), and whether the gaits that fall are the fast ones
 (``falls_and_speed``: the mean of the rollouts that did not fail against the fall rate), and how the
 fallen rollouts went over (``fall_axes``: backward, forward or sideways, when the tilt began and how long
-it took to turn upside down).
+it took to turn upside down), and how many rollouts tilted far and recovered (``near_falls``: past 40, 50,
+60 degrees, and whether the gaits that do it are the ones that fall).
 
 ``--physics '{"robot.kp": 6.0}'`` simulates the same gaits with config fields changed (the run's config
 otherwise), to ask how much of the falling a physical setting makes, gait by gait against the run's own
@@ -104,6 +105,9 @@ def score(run_dir: Path, starts: int, terrains: int, key: int = KEY, backend: st
         name: shared_starts(np.concatenate([p.failures for p in pts], -1), [p.failures.shape[-1] for p in pts])
         for name, pts in zip(LOOKS, (per_terrain[:1], per_terrain[1:])) if pts}
     frame = cfg.control.timestep * cfg.control.record_every
+    out["near_falls"] = {name: near_falls(np.concatenate(q, 1), np.concatenate([p.failures for p in pts], -1))
+                         for name, q, pts in zip(LOOKS, (quats[:1], quats[1:]), (per_terrain[:1], per_terrain[1:]))
+                         if pts}
     out["how"] = {name: fall_axes(np.concatenate(q, 1), np.concatenate([p.fallen for p in pts], -1), frame)
                   for name, q, pts in zip(LOOKS, (quats[:1], quats[1:]), (per_terrain[:1], per_terrain[1:])) if pts}
     return out
@@ -138,6 +142,28 @@ def fall_axes(body_quat, fallen, frame: float, onset_deg: float = 30.0) -> dict:
     out["onset_s"] = quart(onset * frame)
     out["to_inverted_s"] = quart((np.argmax(inverted, -1) - onset) * frame)
     out["lean"] = float(np.median(np.abs(lateral) / np.maximum(np.abs(fore), 1e-9)))
+    return out
+
+
+NEAR_FALL_DEG = (40.0, 50.0, 60.0)
+
+
+def near_falls(body_quat, failed, thresholds=NEAR_FALL_DEG) -> dict:
+    """Rollouts that tilted far and did not fail: ``body_quat [gaits, rollouts, frames, 4]`` (w, x, y, z),
+    ``failed [gaits, rollouts]``. For each threshold (degrees from upright): ``share`` of all rollouts whose
+    torso tilted past it in some frame and that did not fail, ``gaits`` with at least one such rollout, and
+    ``rho`` / ``p``: Spearman of the per-gait near-fall share against the per-gait failure share (NaN where
+    either is constant). Says whether falls are the tail of a tilt the search could see on every rollout."""
+    _, up = torso_axes(np.asarray(body_quat))
+    tilt = np.degrees(np.arccos(np.clip(np.asarray(up)[..., 2], -1.0, 1.0))).max(-1)  # [gaits, rollouts]
+    failed = np.asarray(failed, bool)
+    out = {}
+    for th in thresholds:
+        near = (tilt > th) & ~failed
+        a, b = near.mean(-1), failed.mean(-1)
+        rho, pv = spearmanr(a, b) if np.ptp(a) > 0 and np.ptp(b) > 0 else (np.nan, np.nan)
+        out[f"{th:g}"] = {"share": float(near.mean()), "rollouts": int(near.sum()),
+                          "gaits": int((near.sum(-1) > 0).sum()), "rho": float(rho), "p": float(pv)}
     return out
 
 
@@ -349,6 +375,10 @@ def _print_row(row: dict) -> None:
               f"starts: {s['pairs']} pairs of gaits fell on the same start, {s['expected']:.1f} expected if each "
               f"gait fell on starts of its own (x{s['ratio']:.2f}, p {s['p']:.4f}); starts by gaits falling "
               f"{s['gaits_falling']}", flush=True)
+    for name, nf in row.get("near_falls", {}).items():
+        print(f"  both groups      {name:15s} near falls (tilted past, did not fail): " + ", ".join(
+            f"{th} deg {100 * v['share']:.2f}% of rollouts, {v['gaits']} gaits (Spearman with the fall rate "
+            f"{v['rho']:+.2f})" for th, v in nf.items()), flush=True)
     for name, h in row.get("how", {}).items():
         if h["fallen"]:
             print(f"  both groups      {name:15s} how they fell: backward {h['backward']}, forward {h['forward']}, "

@@ -363,6 +363,27 @@ def test_fall_axes_on_hand_made_tumbles():
                                                                  "sideways": 0}
 
 
+def test_near_falls_on_hand_made_tilts():
+    """``fall_rate.near_falls``: rollouts that pitch to 55 or 70 degrees and come back count past the
+    thresholds below their peak; a failed rollout (upside down) never counts, however far it tilted."""
+    fr = _benchmark("fall_rate")
+    frames = 9
+
+    def pitch(peak):  # up to the peak at frame 4 and back, about the torso's y axis
+        a = np.radians(peak) * np.concatenate([np.linspace(0, 1, 5), np.linspace(1, 0, 5)[1:]])
+        return np.stack([np.cos(a / 2), 0 * a, np.sin(a / 2), 0 * a], -1)
+
+    # gait 0: upright, 55, 70, flipped (failed); gait 1: upright, upright, 55, 55
+    quats = np.stack([np.stack([pitch(0), pitch(55), pitch(70), pitch(179)]),
+                      np.stack([pitch(0), pitch(0), pitch(55), pitch(55)])])
+    failed = np.array([[False, False, False, True], [False, False, False, False]])
+    nf = fr.near_falls(quats, failed, thresholds=(40.0, 60.0))
+    assert (nf["40"]["rollouts"], nf["40"]["gaits"], nf["60"]["rollouts"], nf["60"]["gaits"]) == (4, 2, 1, 1)
+    assert nf["40"]["share"] == 4 / 8 and nf["60"]["share"] == 1 / 8
+    assert np.isnan(nf["40"]["rho"])  # both gaits tilt past 40 on half their rollouts: no ranking
+    assert nf["60"]["rho"] == pytest.approx(1.0)  # the gait that tilts past 60 is the one that fell
+
+
 def test_fall_rate_compares_runs_gait_by_gait_with_the_exact_test(tmp_path, monkeypatch, capsys):
     """``benchmarks/fall_rate.py`` on kept JSON rows: per-gait fall rates and fitness paired gait by gait, the
     exact Wilcoxon p of hand-made rows (5 pairs, all one way: 2 / 2^5), and gaits that do not pair refused."""
