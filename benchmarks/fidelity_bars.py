@@ -16,7 +16,7 @@ import json
 from pathlib import Path
 
 from mjx_hexapod.analysis import FIDELITY_GROUPS, fidelity_bars
-from mjx_hexapod.study import load_results
+from mjx_hexapod.study import finished_runs, load_results
 
 
 def bars_markdown(label: str, rows: list, source: str) -> list:
@@ -37,6 +37,9 @@ def main():
     p.add_argument("--json", type=Path, default=None, help="also write {run: [[bar, values, met], ...]} here")
     a = p.parse_args()
     out = {}
+    for f in a.folders:
+        if not finished_runs(f):
+            print(f"## {f}: no finished run (its study.json names no condition folder with a results.json)\n")
     for label, res in load_results(a.folders).items():
         if a.look:
             look = res.get("_posthoc_looks", {}).get(a.look)

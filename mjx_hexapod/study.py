@@ -184,17 +184,31 @@ def run_study(out, base: Config, conditions, backend: str = "auto", progress: bo
 # ------------------------------------------------------------------ the report
 
 
+def finished_runs(folder) -> list[tuple[str, Path]]:
+    """``[(label, run folder)]`` of a study folder's finished conditions (``study/condition``) or of a plain
+    run folder (its name); empty where nothing has finished (an interrupted study, no ``results.json``)."""
+    f = Path(folder)
+    if (f / "study.json").exists():
+        conds = json.loads((f / "study.json").read_text())["conditions"]
+        return [(f"{f.name}/{name}", f / m["folder"]) for name, m in conds.items()
+                if (f / m["folder"] / "results.json").exists()]
+    return [(f.name, f)] if (f / "results.json").exists() else []
+
+
 def load_results(folders) -> dict:
-    """``{label: results dict}`` from study folders (every condition inside) and plain run folders."""
+    """``{label: results dict}`` from study folders (every finished condition inside, ``study/condition``)
+    and plain run folders (the folder's name; ``parent/name`` where two folders share a name, so that no
+    run hides another)."""
     out = {}
     for f in map(Path, folders):
-        if (f / "study.json").exists():
-            for name, meta in json.loads((f / "study.json").read_text())["conditions"].items():
-                if not (f / meta["folder"] / "results.json").exists():
-                    continue  # not finished yet (an interrupted study)
-                out[f"{f.name}/{name}"] = _with_looks(f / meta["folder"])
-        else:
-            out[f.name] = _with_looks(f)
+        if not (f / "study.json").exists() and not (f / "results.json").exists():
+            raise FileNotFoundError(f"{f}: neither a run folder (results.json) nor a study folder (study.json)")
+        for label, run in finished_runs(f):
+            if label in out:
+                label = f"{run.parent.name}/{run.name}" if run == f else f"{f.parent.name}/{label}"
+            if label in out:
+                raise ValueError(f"two runs would be reported as {label!r}, one of them {run}")
+            out[label] = _with_looks(run)
     return out
 
 

@@ -491,3 +491,19 @@ def test_fig10_levels_off_only_when_its_last_tenth_adds_under_one_percent_of_the
     for extra, levelled in ((0.009, True), (0.0105, False)):
         curve = np.r_[np.linspace(1.0, 2.0, 91), 2.0 + np.linspace(0, extra, 11)[1:]]
         assert (study.fig10_shape(curve)[2] < study.LEVELLED) is levelled
+
+
+def test_load_results_keeps_runs_of_one_name_apart_and_names_a_folder_that_is_not_a_run(tmp_path):
+    """Two run folders called ``default`` (each the only condition of a study made with --out) are both
+    reported, the second as ``parent/default``; a folder with neither results.json nor study.json is an
+    error that names it, not an empty report."""
+    for name, value in (("a", 1), ("b", 2)):
+        (tmp_path / name / "default").mkdir(parents=True)
+        (tmp_path / name / "default" / "results.json").write_text(json.dumps({"value": value}))
+    got = study.load_results([tmp_path / "a" / "default", tmp_path / "b" / "default"])
+    assert {k: v["value"] for k, v in got.items()} == {"default": 1, "b/default": 2}
+    assert [label for label, _ in study.finished_runs(tmp_path / "a" / "default")] == ["default"]
+    (tmp_path / "empty").mkdir()
+    assert study.finished_runs(tmp_path / "empty") == []
+    with pytest.raises(FileNotFoundError, match="empty"):
+        study.load_results([tmp_path / "empty"])
