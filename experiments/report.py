@@ -48,7 +48,11 @@ def main(argv=None) -> int:
             print(f"error: {err}", file=sys.stderr)
             return 2
         print("kept " + ", ".join(map(str, kept)))
-    results = study.load_results(a.folders)
+    try:
+        results = study.load_results(a.folders)
+    except (FileNotFoundError, ValueError) as err:  # not a run or study folder; two runs of one label
+        print(f"error: {err}", file=sys.stderr)
+        return 2
     text = study.results_markdown(results, a.out.parent / "img", a.title)
     if a.preamble:
         head, _, rest = text.partition("\n\n")

@@ -378,6 +378,8 @@ def test_report_cli_updates_an_existing_report_and_refuses_what_it_cannot_do(smo
     assert study.CLAIMS_HEADER in text and "![results_run_fig11.png](img/results_run_fig11.png)" in text
     assert (doc.parent / "img" / "results_run_fig11.png").exists()
     assert report.main([str(smoke_run[0]), "--update", "--out", str(doc)]) == 0 and doc.read_text() == text
+    assert report.main([str(tmp_path / "no-run"), "--update", "--out", str(doc)]) == 2  # not a run folder
+    assert "no-run: neither a run folder" in capsys.readouterr().err and doc.read_text() == text
 
 
 @pytest.mark.slow  # MJX on this 2-core CPU, one core a process
