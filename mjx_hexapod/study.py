@@ -184,11 +184,19 @@ def run_study(out, base: Config, conditions, backend: str = "auto", progress: bo
 # ------------------------------------------------------------------ the report
 
 
+def is_study(folder) -> bool:
+    """A study folder (``study.json``, its conditions in folders of their own) rather than a run folder: a
+    folder with its own ``results.json`` is a run, even where a ``study.json`` was kept beside it (the
+    kept quick studies of ``docs/data/cpu-fall-averse/``, their one run's files kept flat)."""
+    f = Path(folder)
+    return (f / "study.json").exists() and not (f / "results.json").exists()
+
+
 def finished_runs(folder) -> list[tuple[str, Path]]:
     """``[(label, run folder)]`` of a study folder's finished conditions (``study/condition``) or of a plain
     run folder (its name); empty where nothing has finished (an interrupted study, no ``results.json``)."""
     f = Path(folder)
-    if (f / "study.json").exists():
+    if is_study(f):
         conds = json.loads((f / "study.json").read_text())["conditions"]
         return [(f"{f.name}/{name}", f / m["folder"]) for name, m in conds.items()
                 if (f / m["folder"] / "results.json").exists()]
@@ -232,9 +240,9 @@ def keep_report_data(folders, dest) -> list[Path]:
     out = []
     for f in map(Path, folders):
         runs = ([f / m["folder"] for m in json.loads((f / "study.json").read_text())["conditions"].values()]
-                if (f / "study.json").exists() else [f])
+                if is_study(f) else [f])
         target = Path(dest) / f.name
-        pairs = [(f / "study.json", target / "study.json")] if (f / "study.json").exists() else []
+        pairs = [(f / "study.json", target / "study.json")] if is_study(f) else []
         for run in runs:
             if not (run / "results.json").exists():
                 continue  # unfinished: load_results leaves it out too

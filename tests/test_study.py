@@ -497,14 +497,20 @@ def test_fig10_levels_off_only_when_its_last_tenth_adds_under_one_percent_of_the
 
 def test_load_results_keeps_runs_of_one_name_apart_and_names_a_folder_that_is_not_a_run(tmp_path):
     """Two run folders called ``default`` (each the only condition of a study made with --out) are both
-    reported, the second as ``parent/default``; a folder with neither results.json nor study.json is an
-    error that names it, not an empty report."""
+    reported, the second as ``parent/default``; a folder with its own results.json is a run even beside a
+    study.json; a folder with neither is an error that names it, not an empty report."""
     for name, value in (("a", 1), ("b", 2)):
         (tmp_path / name / "default").mkdir(parents=True)
         (tmp_path / name / "default" / "results.json").write_text(json.dumps({"value": value}))
     got = study.load_results([tmp_path / "a" / "default", tmp_path / "b" / "default"])
     assert {k: v["value"] for k, v in got.items()} == {"default": 1, "b/default": 2}
     assert [label for label, _ in study.finished_runs(tmp_path / "a" / "default")] == ["default"]
+    kept = tmp_path / "kept"  # a run's files kept flat beside its study.json, as in docs/data/cpu-fall-averse/
+    kept.mkdir()
+    (kept / "study.json").write_text(json.dumps({"conditions": {"default": {"folder": "default"}}}))
+    (kept / "results.json").write_text(json.dumps({"value": 3}))
+    assert not study.is_study(kept) and study.finished_runs(kept) == [("kept", kept)]
+    assert study.load_results([kept])["kept"]["value"] == 3
     (tmp_path / "empty").mkdir()
     assert study.finished_runs(tmp_path / "empty") == []
     with pytest.raises(FileNotFoundError, match="empty"):
