@@ -13,6 +13,7 @@ with and without transfer), and whether each is met. ``--look`` reads a post-hoc
 
 import argparse
 import json
+import sys
 from pathlib import Path
 
 from mjx_hexapod.analysis import FIDELITY_GROUPS, fidelity_bars
@@ -37,10 +38,14 @@ def main():
     p.add_argument("--json", type=Path, default=None, help="also write {run: [[bar, values, met], ...]} here")
     a = p.parse_args()
     out = {}
+    try:
+        runs = load_results(a.folders)
+    except (FileNotFoundError, ValueError) as err:  # not a run or study folder; two runs of one label
+        sys.exit(f"error: {err}")
     for f in a.folders:
         if not finished_runs(f):
             print(f"## {f}: no finished run (its study.json names no condition folder with a results.json)\n")
-    for label, res in load_results(a.folders).items():
+    for label, res in runs.items():
         if a.look:
             look = res.get("_posthoc_looks", {}).get(a.look)
             if look is None:

@@ -33,10 +33,10 @@ as ``worst``; the cause fields count samples.
 from __future__ import annotations
 
 import dataclasses
+import math
 
 import jax
 import jax.numpy as jnp
-import numpy as np
 
 from mjx_hexapod.config import DEFAULT, Config
 from mjx_hexapod.rollout import Trajectory
@@ -92,7 +92,7 @@ def fall_cos(config: Config = DEFAULT) -> float:
     """The torso's up-vector height below which it has fallen: cos(``fitness.fall_tilt_deg``), exactly 0 at
     90 degrees (upside down)."""
     tilt = float(config.fitness.fall_tilt_deg)
-    return 0.0 if tilt == 90.0 else float(np.cos(np.radians(tilt)))
+    return 0.0 if tilt == 90.0 else math.cos(math.radians(tilt))  # cos(pi/2) is 6e-17, not 0
 
 
 def fitness(traj: Trajectory, config: Config = DEFAULT, area_half_width: float = jnp.inf,

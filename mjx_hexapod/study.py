@@ -209,11 +209,12 @@ def load_results(folders) -> dict:
     run hides another)."""
     out = {}
     for f in map(Path, folders):
-        if not (f / "study.json").exists() and not (f / "results.json").exists():
+        runs = finished_runs(f)
+        if not runs and not is_study(f):
             raise FileNotFoundError(f"{f}: neither a run folder (results.json) nor a study folder (study.json)")
-        for label, run in finished_runs(f):
+        for label, run in runs:
             if label in out:
-                label = f"{run.parent.name}/{run.name}" if run == f else f"{f.parent.name}/{label}"
+                label = f"{f.parent.name}/{label}"
             if label in out:
                 raise ValueError(f"two runs would be reported as {label!r}, one of them {run}")
             out[label] = _with_looks(run)
@@ -239,10 +240,11 @@ def keep_report_data(folders, dest) -> list[Path]:
 
     out = []
     for f in map(Path, folders):
+        indexed = is_study(f)
         runs = ([f / m["folder"] for m in json.loads((f / "study.json").read_text())["conditions"].values()]
-                if is_study(f) else [f])
+                if indexed else [f])
         target = Path(dest) / f.name
-        pairs = [(f / "study.json", target / "study.json")] if is_study(f) else []
+        pairs = [(f / "study.json", target / "study.json")] if indexed else []
         for run in runs:
             if not (run / "results.json").exists():
                 continue  # unfinished: load_results leaves it out too
