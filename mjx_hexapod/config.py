@@ -46,7 +46,8 @@ class RobotConfig:
     kp: float = F(8.0, "position-servo gain [N m/rad]")
     joint_damping: float = F(0.15, "joint damping [N m s/rad]")
     armature: float = F(0.002, "joint armature (rotor inertia) [kg m^2]")
-    max_torque: float = F(3.0, "servo torque limit [N m]")
+    max_torque: float = F(1.0, "servo torque limit [N m] (3.0 until 2026-12-22; docs/design.md: \"The default "
+                                 "physics: 4 iterations and a third of the torque\")")
     friction: float = F(1.0, "foot sliding friction coefficient on the floor and the blocks (the feet take "
                                  "priority, so values under the ground's 1 apply too)")
     contact_solref: tuple = F((0.02, 1.0), "contact solref (time constant [s], damping ratio); 4 timesteps, "
@@ -78,8 +79,9 @@ class ControlConfig:
     """Physics settings and how a chromosome's cycle of postures becomes joint targets."""
 
     timestep: float = F(0.005, "physics timestep [s]; one joint target per step")
-    solver_iterations: int = F(2, "Newton solver iterations per step (docs/design.md: 1 is chaotic)")
-    ls_iterations: int = F(6, "line-search iterations per solver iteration")
+    solver_iterations: int = F(4, "Newton solver iterations per step (docs/design.md: 1 is chaotic, 2 until "
+                                   "2026-12-22)")
+    ls_iterations: int = F(8, "line-search iterations per solver iteration (6 until 2026-12-22)")
     timing: str = F("posture", "'posture': every posture lasts posture_duration (the cycle grows with n); "
                                "'cycle': the cycle lasts cycle_period whatever n")
     posture_duration: float = F(0.2, "time to reach one posture [s] (timing 'posture')")

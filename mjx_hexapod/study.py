@@ -14,9 +14,10 @@ issue that asks for them, each one flag:
 ``tripod``           ``transfer.source=tripod``: the hand-made tripod as knowledge
 ``angle``            ``mgg.angle_rate=0.1``: a Gaussian change of one posture's angles
 ``accumulate``       ``mgg.accumulate=true``: a parent's fitness the mean of all its evaluations
-``torque1.5``        ``robot.max_torque=1.5``: servos half as strong (3.0 N m by default)
-``iter4``            ``control.solver_iterations=4``, ``ls_iterations=8``: a converged solve (2, 6 by default)
-``iter4_torque1.0``  ``iter4`` with ``robot.max_torque=1.0``: the converged solve and a third of the torque
+``iter2_torque3.0``  the physics of the defaults until 2026-12-22: 2 solver and 6 line-search iterations, 3.0 N m
+``torque1.5``        ``iter2_torque3.0`` with ``robot.max_torque=1.5``: servos half as strong
+``iter4``            ``iter2_torque3.0`` with 4 and 8 iterations: a converged solve at the old torque
+``iter4_torque1.0``  4 and 8 iterations, ``robot.max_torque=1.0``: the defaults' physics since 2026-12-22
 ===================  =========================================================
 
 :func:`run_study` runs the chosen conditions one after another into one
@@ -38,6 +39,9 @@ from mjx_hexapod import metrics
 from mjx_hexapod.analysis import SECOND_LOOK, SECOND_LOOK_GROUPS, second_look_rows
 from mjx_hexapod.config import Config, override
 
+# the physics of the defaults until 2026-12-22 (the 20-seed GPU study's ``default`` ran with it); the physics
+# conditions below name every field they set, so each means the same whatever the defaults
+_ITER2_TORQUE3 = {"control.solver_iterations": 2, "control.ls_iterations": 6, "robot.max_torque": 3.0}
 _ITER4 = {"control.solver_iterations": 4, "control.ls_iterations": 8}
 
 CONDITIONS = {
@@ -52,10 +56,11 @@ CONDITIONS = {
     "tripod": {"transfer.source": "tripod"},
     "angle": {"mgg.angle_rate": 0.1},
     "accumulate": {"mgg.accumulate": True},  # not the issue's: the fall-rate lever of docs/design.md
-    "torque1.5": {"robot.max_torque": 1.5},  # not the issue's: fewer backward flips (docs/design.md)
-    # not the issue's: the rough gaits lean on the 2-iteration solve (docs/design.md, "On enough rollouts")
-    "iter4": _ITER4,
-    # not the issue's: the pair that met the fidelity bars at the quick size (docs/design.md, "4 iterations and a third")
+    # not the issue's: the physics levers of docs/design.md ("How they fall", "On enough rollouts", "4 iterations
+    # and a third"); the last is the defaults' physics since 2026-12-22, the first the one before
+    "iter2_torque3.0": _ITER2_TORQUE3,
+    "torque1.5": {**_ITER2_TORQUE3, "robot.max_torque": 1.5},
+    "iter4": {**_ITER2_TORQUE3, **_ITER4},
     "iter4_torque1.0": {**_ITER4, "robot.max_torque": 1.0},
 }
 

@@ -239,7 +239,7 @@ def test_resume_refuses_other_versions_and_configs(reference, tmp_path):
 
 LEGACY = ["--fitness.samples", "1", "--mgg.reevaluate", "false", "--mgg.roulette", "shifted", "--fitness.launch_margin", "100", "--fitness.launch_speed", "10000",
           "--fitness.max_speed", "0.35", "--transfer.knowledge", "harmonic", "--control.solver_iterations", "1",
-          "--control.ls_iterations", "4", "--robot.contact_solref", "[0.01, 1]", "--terrain.block_height",
+          "--control.ls_iterations", "4", "--robot.contact_solref", "[0.01, 1]", "--robot.max_torque", "3.0", "--terrain.block_height",
           "[0.01, 0.025]", "--experiment.generalisation_terrains", "0"]
 
 

@@ -155,10 +155,16 @@ def test_every_condition_is_a_valid_config_that_changes_what_it_names():
         for field, value in fields.items():
             section, key = field.split(".")
             assert getattr(getattr(cfg, section), key) == value, (name, field)
-    assert study.condition_config(base, "torque1.5").robot.max_torque == 1.5 != base.robot.max_torque
-    assert study.condition_config(base, "iter4").control.solver_iterations == 4 != base.control.solver_iterations
-    pair = study.condition_config(base, "iter4_torque1.0")
-    assert (pair.control.solver_iterations, pair.control.ls_iterations, pair.robot.max_torque) == (4, 8, 1.0)
+    physics = lambda c: (c.control.solver_iterations, c.control.ls_iterations, c.robot.max_torque)
+    # the defaults' physics since 2026-12-22 is iter4_torque1.0's; the physics conditions mean the same whatever
+    # the defaults, so they read the same from a base with the physics before
+    old = study.condition_config(base, "iter2_torque3.0")
+    for b in (base, old):
+        assert physics(study.condition_config(b, "iter2_torque3.0")) == (2, 6, 3.0)
+        assert physics(study.condition_config(b, "torque1.5")) == (2, 6, 1.5)
+        assert physics(study.condition_config(b, "iter4")) == (4, 8, 3.0)
+        assert physics(study.condition_config(b, "iter4_torque1.0")) == (4, 8, 1.0)
+    assert physics(base) == (4, 8, 1.0) and study.condition_config(base, "default") == base
 
 
 def test_second_look_compares_the_re_simulated_best_gaits_pairwise():
