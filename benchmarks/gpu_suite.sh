@@ -11,6 +11,13 @@
 #   bash benchmarks/gpu_suite.sh baselines OUT [ARGS...]     # experiments/baselines.py --preset study ARGS
 #   bash benchmarks/gpu_suite.sh compile OUT [ARGS...]  # target 5: compilation paid by a first and a repeated
 #                                                  paper-shaped run, kept traces off and on (compile_time.py)
+#   bash benchmarks/gpu_suite.sh physics OUT old|new [ARGS...]  # the fidelity issue's cost of the defaults'
+#                                                  physics: rollout throughput and the paper-shaped run
+#                                                  (protocol.py --generations 10 --target-generations 10
+#                                                  --block 5 ARGS: a compiled and a steady chunk a task) at the
+#                                                  physics before 2026-12-22 (old: 2 and 6 iterations, 3.0 N m)
+#                                                  or the defaults (new); both do not fit one command, so run
+#                                                  them in two calls on the same warm machine (one card)
 #   bash benchmarks/gpu_suite.sh fidelity-ab OUT  # the fidelity check of one paper-shaped run (1 + 1 generations),
 #                                                  timed with .baseline-eval/ (`git archive 835e174`: before the
 #                                                  packed same-starts look) and with this version, cache off
@@ -29,7 +36,7 @@
 # for Python 3.12, downloaded with `pip download --no-deps`).
 # Every step prints as it goes and writes JSON under OUT; nvidia-smi samples the GPU every 0.5 s.
 set -uo pipefail
-mode=${1:?mode: bench | paper | study | compile | baselines | fidelity-ab}
+mode=${1:?mode: bench | paper | study | compile | baselines | fidelity-ab | physics}
 out=${2:?output folder}
 mkdir -p "$out"
 python -m pip install -q --no-index --no-deps .wheels/*.whl 2>&1 | tail -1
@@ -92,6 +99,23 @@ study)
   [ -d "$MJX_HEXAPOD_CACHE" ] && tar czf "$out/jax-cache.tgz" -C "$MJX_HEXAPOD_CACHE" . && ls -l "$out/jax-cache.tgz"
   # the whole folder back as one file: extracted here, it is carried to a fresh machine to continue the study
   tar czf "$out/study-run.tgz" -C "$(dirname "$run")" "$(basename "$run")" && ls -l "$out/study-run.tgz"
+  ;;
+physics)
+  phys=${3:?physics: old (2 and 6 iterations, 3.0 N m, the defaults until 2026-12-22) or new (the defaults)}
+  case $phys in
+    old) rset=(--set control.solver_iterations=2 control.ls_iterations=6 robot.max_torque=3.0)
+         pset=(--control.solver_iterations 2 --control.ls_iterations 6 --robot.max_torque 3.0) ;;
+    new) rset=(); pset=() ;;
+    *) echo "physics must be old or new, not '$phys'"; exit 2 ;;
+  esac
+  # the speed issue's rollout figures: flat at batch 16,384, rough at 4,096
+  python benchmarks/rollout.py --batches 16384 --native-batches --terrains flat --repeats 3 "${rset[@]}" \
+    --json "$out/rollout_flat_$phys.json"
+  python benchmarks/rollout.py --batches 4096 --native-batches --terrains rough --repeats 3 "${rset[@]}" \
+    --json "$out/rollout_rough_$phys.json"
+  python benchmarks/protocol.py --out "/tmp/paper-$phys" --json "$out/paper_$phys.json" \
+    --generations 10 --target-generations 10 --block 5 --backend mjx "${pset[@]}" "${@:4}"
+  cp "/tmp/paper-$phys/metrics.jsonl" "$out/paper_${phys}_metrics.jsonl"
   ;;
 fidelity-ab)
   python experiments/transfer.py --preset paper --generations 1 --target-generations 1 --block 1 --backend mjx \
