@@ -30,7 +30,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from mjx_hexapod import evaluation, evolution, genome, gaits, operators, pipeline, rollout
+from mjx_hexapod import evaluation, evolution, genome, gaits, operators, pipeline, rollout, study
 from mjx_hexapod.config import DEFAULT, override
 from mjx_hexapod.task import HexapodTask
 
@@ -38,13 +38,13 @@ from mjx_hexapod.task import HexapodTask
 # with, so the table reads the same whatever the defaults ("default" is the package's defaults now)
 V01 = {"control.solver_iterations": 1, "control.ls_iterations": 4, "robot.contact_solref": [0.01, 1.0],
        "robot.max_torque": 3.0}
-ITER2 = {"control.solver_iterations": 2, "control.ls_iterations": 6, "robot.max_torque": 3.0}
+ITER2 = study.CONDITIONS["iter2_torque3.0"]  # the defaults until 2026-12-22
 CANDIDATES = {
     "v01": V01,
     "v01_iter4": {**V01, "control.solver_iterations": 4, "control.ls_iterations": 8},
     "v01_dt2.5ms_iter3": {**V01, "control.solver_iterations": 3, "control.ls_iterations": 6, "control.timestep": 0.0025},
     "solref0.02_iter1": {**V01, "robot.contact_solref": [0.02, 1.0]},
-    "solref0.02_iter2": ITER2,  # Newton 2 iterations, 6 line-search, solref 0.02, dt 5 ms: the defaults until 2026-12-22
+    "solref0.02_iter2": ITER2,  # Newton 2 iterations, 6 line-search, solref 0.02, dt 5 ms
     "solref0.02_iter3": {**ITER2, "control.solver_iterations": 3},
     "solref0.02_iter4": {**ITER2, "control.solver_iterations": 4, "control.ls_iterations": 8},
     "default": {},  # since 2026-12-22: solref 0.02, 4 and 8 iterations, max_torque 1.0 (iter4_torque1.0)

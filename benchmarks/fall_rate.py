@@ -100,16 +100,16 @@ def score(run_dir: Path, starts: int, terrains: int, key: int = KEY, backend: st
             }
         # reported: the validated score; a run that did not validate reports its GA fitness
         out["groups"][group] = {"reported_fitness": g.get("fitness", g.get("ga_fitness")), **rows}
+    # per look, every gait's rollouts over its terrains: [gaits, rollouts] failures and falls, torso quaternions
+    looks = {name: (pts, np.concatenate([p.failures for p in pts], -1), np.concatenate(q, 1))
+             for name, pts, q in zip(LOOKS, (per_terrain[:1], per_terrain[1:]), (quats[:1], quats[1:])) if pts}
     # every gait of a terrain's call met the same starts: do their falls lie on the same ones?
-    out["shared_starts"] = {
-        name: shared_starts(np.concatenate([p.failures for p in pts], -1), [p.failures.shape[-1] for p in pts])
-        for name, pts in zip(LOOKS, (per_terrain[:1], per_terrain[1:])) if pts}
+    out["shared_starts"] = {name: shared_starts(fails, [p.failures.shape[-1] for p in pts])
+                            for name, (pts, fails, _) in looks.items()}
     frame = cfg.control.timestep * cfg.control.record_every
-    out["near_falls"] = {name: near_falls(np.concatenate(q, 1), np.concatenate([p.failures for p in pts], -1))
-                         for name, q, pts in zip(LOOKS, (quats[:1], quats[1:]), (per_terrain[:1], per_terrain[1:]))
-                         if pts}
-    out["how"] = {name: fall_axes(np.concatenate(q, 1), np.concatenate([p.fallen for p in pts], -1), frame)
-                  for name, q, pts in zip(LOOKS, (quats[:1], quats[1:]), (per_terrain[:1], per_terrain[1:])) if pts}
+    out["near_falls"] = {name: near_falls(q, fails) for name, (_, fails, q) in looks.items()}
+    out["how"] = {name: fall_axes(q, np.concatenate([p.fallen for p in pts], -1), frame)
+                  for name, (pts, _, q) in looks.items()}
     return out
 
 

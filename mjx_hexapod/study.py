@@ -245,14 +245,9 @@ def keep_report_data(folders, dest) -> list[Path]:
 
     out = []
     for f in map(Path, folders):
-        indexed = is_study(f)
-        runs = ([f / m["folder"] for m in json.loads((f / "study.json").read_text())["conditions"].values()]
-                if indexed else [f])
         target = Path(dest) / f.name
-        pairs = [(f / "study.json", target / "study.json")] if indexed else []
-        for run in runs:
-            if not (run / "results.json").exists():
-                continue  # unfinished: load_results leaves it out too
+        pairs = [(f / "study.json", target / "study.json")] if is_study(f) else []
+        for _, run in finished_runs(f):  # what load_results reads: unfinished conditions are left out
             sub = target / run.relative_to(f) if run != f else target
             pairs += [(p, sub / p.name) for pattern in REPORT_FILES for p in sorted(run.glob(pattern))]
         pairs = [(a, b) for a, b in pairs if not (b.exists() and filecmp.cmp(a, b, shallow=False))]
