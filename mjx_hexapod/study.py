@@ -18,6 +18,7 @@ issue that asks for them, each one flag:
 ``torque1.5``        ``iter2_torque3.0`` with ``robot.max_torque=1.5``: servos half as strong
 ``iter4``            ``iter2_torque3.0`` with 4 and 8 iterations: a converged solve at the old torque
 ``iter4_torque1.0``  4 and 8 iterations, ``robot.max_torque=1.0``: the defaults' physics since 2026-12-22
+``samples2``         ``iter4_torque1.0`` with ``fitness.samples=2``: half the rollouts a gait
 ===================  =========================================================
 
 :func:`run_study` runs the chosen conditions one after another into one
@@ -62,6 +63,9 @@ CONDITIONS = {
     "torque1.5": {**_ITER2_TORQUE3, "robot.max_torque": 1.5},
     "iter4": {**_ITER2_TORQUE3, **_ITER4},
     "iter4_torque1.0": {**_ITER4, "robot.max_torque": 1.0},
+    # not the issue's: what E = 2 instead of 4 costs in falls and fitness at the defaults' physics, for about 0.6x
+    # the GPU time of a generation (docs/design.md, "E at the new physics")
+    "samples2": {**_ITER4, "robot.max_torque": 1.0, "fitness.samples": 2},
 }
 
 

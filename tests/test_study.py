@@ -164,6 +164,8 @@ def test_every_condition_is_a_valid_config_that_changes_what_it_names():
         assert physics(study.condition_config(b, "torque1.5")) == (2, 6, 1.5)
         assert physics(study.condition_config(b, "iter4")) == (4, 8, 3.0)
         assert physics(study.condition_config(b, "iter4_torque1.0")) == (4, 8, 1.0)
+        two = study.condition_config(b, "samples2")
+        assert physics(two) == (4, 8, 1.0) and two.fitness.samples == 2
     assert physics(base) == (4, 8, 1.0) and study.condition_config(base, "default") == base
 
 
