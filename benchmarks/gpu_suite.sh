@@ -16,8 +16,9 @@
 #                                                  (protocol.py --generations 10 --target-generations 10
 #                                                  --block 5 ARGS: a compiled and a steady chunk a task) at the
 #                                                  physics before 2026-12-22 (old: 2 and 6 iterations, 3.0 N m)
-#                                                  or the defaults (new); both do not fit one command, so run
-#                                                  them in two calls on the same warm machine (one card)
+#                                                  or the defaults (new); both do not fit one command (425 s and
+#                                                  447 s on an H100), so run them in two calls on the same warm
+#                                                  machine (one card)
 #   bash benchmarks/gpu_suite.sh fidelity-ab OUT  # the fidelity check of one paper-shaped run (1 + 1 generations),
 #                                                  timed with .baseline-eval/ (`git archive 835e174`: before the
 #                                                  packed same-starts look) and with this version, cache off
@@ -103,11 +104,14 @@ study)
 physics)
   phys=${3:?physics: old (2 and 6 iterations, 3.0 N m, the defaults until 2026-12-22) or new (the defaults)}
   case $phys in
-    old) rset=(--set control.solver_iterations=2 control.ls_iterations=6 robot.max_torque=3.0)
-         pset=(--control.solver_iterations 2 --control.ls_iterations 6 --robot.max_torque 3.0) ;;
-    new) rset=(); pset=() ;;
+    old) fields=(control.solver_iterations=2 control.ls_iterations=6 robot.max_torque=3.0) ;;
+    new) fields=() ;;
     *) echo "physics must be old or new, not '$phys'"; exit 2 ;;
   esac
+  # the same fields for rollout.py (--set FIELD=VALUE ...) and for protocol.py (--FIELD VALUE ...)
+  rset=(); pset=()
+  [ ${#fields[@]} -gt 0 ] && rset=(--set "${fields[@]}")
+  for f in "${fields[@]}"; do pset+=("--${f%%=*}" "${f#*=}"); done
   # the speed issue's rollout figures: flat at batch 16,384, rough at 4,096
   python benchmarks/rollout.py --batches 16384 --native-batches --terrains flat --repeats 3 "${rset[@]}" \
     --json "$out/rollout_flat_$phys.json"

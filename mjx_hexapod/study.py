@@ -44,6 +44,7 @@ from mjx_hexapod.config import Config, override
 # conditions below name every field they set, so each means the same whatever the defaults
 _ITER2_TORQUE3 = {"control.solver_iterations": 2, "control.ls_iterations": 6, "robot.max_torque": 3.0}
 _ITER4 = {"control.solver_iterations": 4, "control.ls_iterations": 8}
+_ITER4_TORQUE1 = {**_ITER4, "robot.max_torque": 1.0}  # the defaults' physics since 2026-12-22
 
 CONDITIONS = {
     "default": {},
@@ -62,10 +63,10 @@ CONDITIONS = {
     "iter2_torque3.0": _ITER2_TORQUE3,
     "torque1.5": {**_ITER2_TORQUE3, "robot.max_torque": 1.5},
     "iter4": {**_ITER2_TORQUE3, **_ITER4},
-    "iter4_torque1.0": {**_ITER4, "robot.max_torque": 1.0},
+    "iter4_torque1.0": _ITER4_TORQUE1,
     # not the issue's: what E = 2 instead of 4 costs in falls and fitness at the defaults' physics, for about 0.6x
     # the GPU time of a generation (docs/design.md, "E at the new physics")
-    "samples2": {**_ITER4, "robot.max_torque": 1.0, "fitness.samples": 2},
+    "samples2": {**_ITER4_TORQUE1, "fitness.samples": 2},
 }
 
 
