@@ -490,6 +490,8 @@ def results_markdown(results: dict, figures_dir: Path | None = None, title: str 
                   "starts (the validation; uncorrected p), - where it was not made.", ""]
         if REFERENCE in conds:
             lines += against_reference_table({n: results[lab] for n, lab in conds.items()}, REFERENCE)
+        for ref, names in nested_references(conds).items():
+            lines += against_reference_table({n: results[conds[n]] for n in (ref, *names)}, ref)
     if figures_dir is not None:
         lines += figures(results, Path(figures_dir))
     return "\n".join(lines) + "\n"
@@ -518,6 +520,22 @@ def _validated(res: dict, group: str):
     """The validated final gaits' scores of ``group``, from the validation the ablation table shows."""
     _, val = final_look(res)
     return np.asarray(val[group]["fitness"], float) if val else None
+
+
+def nested_references(names) -> dict:
+    """``{condition: [conditions that extend it]}`` over the known conditions among ``names``: a condition
+    extends another (not :data:`REFERENCE`, which every condition extends) when it sets every field of it to
+    the same value and more (``samples2`` extends ``iter4_torque1.0``); each is listed under the nearest
+    condition it extends, the one that sets the most fields, so that the report can compare it with that one
+    too, seed by seed, where the study's reference differs from it in more than the named fields."""
+    known = [n for n in names if n in CONDITIONS]
+    nested: dict = {}
+    for name in known:
+        own = set(CONDITIONS[name].items())
+        bases = [r for r in known if r not in (name, REFERENCE) and set(CONDITIONS[r].items()) < own]
+        if bases:
+            nested.setdefault(max(bases, key=lambda r: len(CONDITIONS[r])), []).append(name)
+    return nested
 
 
 def against_reference_table(conds: dict, reference: str = REFERENCE) -> list:

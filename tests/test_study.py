@@ -486,6 +486,19 @@ def test_each_condition_is_compared_with_the_reference_seed_by_seed():
                     "taken, transfer": "-", "taken, scratch": "-"}
 
 
+def test_a_condition_that_extends_another_is_listed_under_the_nearest_one(monkeypatch):
+    """Hand-made conditions: ``c`` sets all of ``b``'s fields and more, ``b`` all of ``a``'s, ``d`` one of
+    ``a``'s to another value: ``c`` goes under ``b`` (the nearest), ``b`` under ``a``, ``d`` nowhere; the
+    reference, which every condition extends, is never a base; unknown names are left out."""
+    monkeypatch.setattr(study, "CONDITIONS", {"default": {}, "a": {"x": 1}, "b": {"x": 1, "y": 2},
+                                              "c": {"x": 1, "y": 2, "z": 3}, "d": {"x": 5, "y": 2}})
+    assert study.nested_references(["default", "a", "b", "c", "d", "other"]) == {"a": ["b"], "b": ["c"]}
+    assert study.nested_references(["default", "a", "c"]) == {"a": ["c"]}
+    assert study.nested_references(["default", "c", "d"]) == {}
+    monkeypatch.undo()
+    assert study.nested_references(list(study.CONDITIONS)) == {"iter4_torque1.0": ["samples2"]}
+
+
 def test_fig10_levels_off_only_when_its_last_tenth_adds_under_one_percent_of_the_rise():
     """Hand-made curves over 0..100 generations: a plateau levels off, a steady climb does not, a flat or
     falling curve does not rise; the tail is the last tenth of the generations."""
