@@ -64,6 +64,16 @@ class GpuSampler(threading.Thread):
                 "mean_utilisation": sum(u for _, u in s) / len(s)}
 
 
+def evaluation_parts(timings: dict) -> dict:
+    """The evaluation stage as the run's ``results.json`` times it (validation, initial check, each fidelity
+    look), and speed target 6's figure: the unseen-terrain evaluation, figures and report together
+    (``unseen_terrains_and_report_s``; None where either was not timed)."""
+    parts = {k: v for k, v in timings.items() if k in ("validation_s", "initial_check_s") or k.startswith("fidelity_")}
+    unseen, report = timings.get("fidelity_unseen_terrains_s"), timings.get("report_s")
+    both = None if unseen is None or report is None else round(unseen + report, 3)
+    return {**parts, "unseen_terrains_and_report_s": both}
+
+
 def stages(exp, t_begin, t_end, sampler):
     """Per-stage wall times from the experiment's chunk log and timings."""
     from mjx_hexapod import evolution, pipeline
@@ -88,6 +98,7 @@ def stages(exp, t_begin, t_end, sampler):
     out["transfer_s"] = exp.timings.get("transfer_s")
     out["evaluation_s"] = exp.timings.get("evaluation_s")
     out["report_s"] = exp.timings.get("report_s")
+    out["evaluation_parts"] = evaluation_parts(exp.timings)
     out["experiment_total_s"] = exp.timings.get("total_s")
     out["process_wall_s"] = round(t_end - T_START, 2)
     out["startup_s"] = round(t_begin - T_START, 2)

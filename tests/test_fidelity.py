@@ -552,3 +552,15 @@ def test_the_fidelity_bars_on_hand_made_checks(tmp_path, capsys, monkeypatch):
     assert "## study/default (the run's own check)" in text
     assert "| worst drop <= 15%, other backend | +15.0% | +15.1% | +0.0% | no |" in text
     assert json.loads((tmp_path / "bars.json").read_text())["study/default"][-1][2] is True
+
+
+def test_protocol_benchmark_splits_the_evaluation_and_sums_target_6():
+    """Hand-made timings: the evaluation's parts are kept, other stages are not, and target 6 is the
+    unseen-terrain look plus the report; without either it is None."""
+    protocol = _benchmark("protocol")
+    timings = {"source_s": 90.0, "validation_s": 5.0, "initial_check_s": 2.0, "fidelity_same_starts_s": 3.0,
+               "fidelity_unseen_terrains_s": 4.25, "evaluation_s": 14.25, "report_s": 2.5, "total_s": 200.0}
+    parts = protocol.evaluation_parts(timings)
+    assert parts == {"validation_s": 5.0, "initial_check_s": 2.0, "fidelity_same_starts_s": 3.0,
+                     "fidelity_unseen_terrains_s": 4.25, "unseen_terrains_and_report_s": 6.75}
+    assert protocol.evaluation_parts({"report_s": 2.5})["unseen_terrains_and_report_s"] is None
