@@ -42,6 +42,10 @@ out=${2:?output folder}
 mkdir -p "$out"
 python -m pip install -q --no-index --no-deps .wheels/*.whl 2>&1 | tail -1
 [ "$mode" = baselines ] && python -m pip install -q --no-index --no-deps .wheels-evosax/*.whl 2>&1 | tail -1
+# the traced programs a run keeps for the next (mjx_hexapod/programs.py, target 5) need flatbuffers, which
+# ../shared/gpu/fetch-wheels.sh does not fetch (docs/gpu.md's download command does)
+python -c "import flatbuffers" 2>/dev/null || echo "note: no flatbuffers here (add its wheel to .wheels, docs/gpu.md):" \
+  "every process traces its MJX programs again, whatever MJX_HEXAPOD_EXPORT says"
 (nvidia-smi --query-gpu=timestamp,utilization.gpu,memory.used --format=csv,noheader -lms 500 > "$out/gpu_util.csv" 2>/dev/null) &
 sampler=$!
 trap 'kill $sampler 2>/dev/null' EXIT
