@@ -10,12 +10,15 @@ Everything after ``--`` goes to `experiments/transfer.py`. Run it twice with the
 are JAX's monitoring events: a trace nested in another (a jitted function called while tracing) is
 timed inside its caller too, so the trace total can exceed the time spent; XLA's event covers the
 persistent cache's reads (also shown alone), so "paid" = tracing + lowering + XLA compile/read.
+The programs that took longest to compile or read are listed by name (``--top``, JSON ``programs``):
+a cache read is put down to the XLA event it happened in (JAX times the read inside it).
 """
 
 import argparse
 import json
 import os
 import sys
+import threading
 import time
 from collections import defaultdict
 
@@ -30,6 +33,28 @@ EVENTS = {
 }
 
 
+class ProgramTimes:
+    """Per-program XLA times from JAX's monitoring events: each ``backend_compile_duration`` event (it
+    names the program, ``fun_name``) with the cache read timed inside it, if there was one (the read's
+    event, which names nothing, comes before its compile event ends)."""
+
+    def __init__(self):
+        self.rows, self._local = [], threading.local()  # a read and its compile happen on one thread
+
+    def __call__(self, event, seconds, **kw):
+        if event == "/jax/compilation_cache/cache_retrieval_time_sec":
+            self._local.read = seconds
+        elif event == "/jax/core/compile/backend_compile_duration":
+            read = getattr(self._local, "read", None)
+            self.rows.append({"program": str(kw.get("fun_name", "?")), "seconds": round(seconds, 4),
+                              "read_s": None if read is None else round(read, 4)})
+            self._local.read = None
+
+    def largest(self, n):
+        """The ``n`` programs that took longest, longest first."""
+        return sorted(self.rows, key=lambda r: -r["seconds"])[:n]
+
+
 def main(argv=None):
     argv = sys.argv[1:] if argv is None else argv
     if "--" not in argv:
@@ -37,7 +62,11 @@ def main(argv=None):
     cut = argv.index("--")
     p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     p.add_argument("--json", help="write the totals here")
+    p.add_argument("--top", type=int, default=8, help="list this many of the longest XLA compiles or reads")
     a = p.parse_args(argv[:cut])
+    if a.top < 0:
+        sys.exit(f"--top must be 0 or more, not {a.top}")
+    programs = ProgramTimes()
     totals, counts, largest = defaultdict(float), defaultdict(int), defaultdict(float)
 
     def listen(event, seconds, **kw):
@@ -46,6 +75,7 @@ def main(argv=None):
             totals[name] += seconds
             counts[name] += 1
             largest[name] = max(largest[name], seconds)
+        programs(event, seconds, **kw)
 
     jax.monitoring.register_event_duration_secs_listener(listen)
     from mjx_hexapod.cli import main as run
@@ -62,11 +92,18 @@ def main(argv=None):
         print(f"  {n:16s} {r['seconds']:8.2f} s over {r['events']:5d} events (largest {r['largest_s']:.2f} s)")
     paid = sum(rows[n]["seconds"] for n in ("tracing", "lowering", "XLA compile/read"))
     print(f"  paid for compilation: {paid:.1f} s")
+    top = programs.largest(a.top)
+    if top:
+        print(f"  longest XLA compiles or reads ({len(programs.rows)} programs):")
+        for r in top:
+            how = "compiled" if r["read_s"] is None else f"read from the cache in {r['read_s']:.2f} s"
+            print(f"    {r['seconds']:7.2f} s  {r['program']}  ({how})")
     if a.json:
         with open(a.json, "w") as f:
             json.dump({"command": "python benchmarks/compile_time.py " + " ".join(argv), "wall_s": round(wall, 3),
                        "exit": rc, "export": export,
-                       "device": str(jax.devices()[0]), "timers": rows, "paid_s": round(paid, 3)}, f, indent=1)
+                       "device": str(jax.devices()[0]), "timers": rows, "paid_s": round(paid, 3),
+                       "programs": top}, f, indent=1)
     return rc
 
 

@@ -1,5 +1,6 @@
 """The runs axis sharded over 4 forced CPU devices gives the same runs as one device; layering of the modules."""
 
+import json
 import os
 import subprocess
 import sys
@@ -337,3 +338,35 @@ def test_a_resumed_run_reads_the_programs_the_first_run_stored(tmp_path):
     assert sorted(p.name for p in (cache / "exported").iterdir()) == stored  # nothing traced and stored anew
     again = json.loads((out / "results.json").read_text())
     assert {k for k in first if first[k] != again.get(k)} <= {"timings", "chunks"}
+
+
+PROGRAM_TIMES = """
+import importlib.util, json, os, sys
+from mjx_hexapod import pipeline
+import jax, jax.numpy as jnp
+pipeline.enable_compilation_cache()
+spec = importlib.util.spec_from_file_location("compile_time", os.path.join("benchmarks", "compile_time.py"))
+mod = importlib.util.module_from_spec(spec); spec.loader.exec_module(mod)
+times = mod.ProgramTimes()
+jax.monitoring.register_event_duration_secs_listener(times)
+
+def a_named_program(x):
+    return jnp.cos(x) * 3 - 1
+
+print(float(jax.jit(a_named_program)(jnp.float32(0.25))))
+print("RESULT " + json.dumps([r for r in times.rows if "a_named_program" in r["program"]]))
+"""
+
+
+def test_compile_time_names_each_program_and_whether_it_was_read_from_the_cache(tmp_path):
+    """``benchmarks/compile_time.py`` lists the longest XLA compiles by program: a first process compiles
+    the named program, a second reads it from the persistent cache, and the read is put down to it."""
+    env = {"MJX_HEXAPOD_CACHE": str(tmp_path / "cache")}
+    rows = []
+    for _ in range(2):
+        p = run_python(PROGRAM_TIMES, env)
+        assert p.returncode == 0, p.stderr[-3000:]
+        rows.append(json.loads(p.stdout.split("RESULT ", 1)[1]))
+    (first,), (second,) = rows
+    assert first["read_s"] is None and first["seconds"] > 0
+    assert second["read_s"] is not None and 0 <= second["read_s"] <= second["seconds"]
