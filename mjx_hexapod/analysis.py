@@ -9,6 +9,9 @@ with their knowledge (Fig. 12, 13, Table III).
 
 from __future__ import annotations
 
+import functools
+
+import jax
 import jax.numpy as jnp
 import numpy as np
 
@@ -30,6 +33,25 @@ def gait_knowledge(chromosome, config: Config) -> dict:
     phases = np.asarray(feat.leg_phases(c))
     return {"paths": paths, "mean": np.asarray(mean), "motion_vectors": np.asarray(feat.motion_vectors(c)),
             "phases": phases, "groups": feat.phase_groups(phases, config.transfer.phase_tolerance_deg)}
+
+
+@functools.partial(jax.jit, static_argnums=1)
+def _knowledge_arrays(chromosomes, config: Config):
+    def one(c):
+        paths = feat.foot_paths(c, config)
+        mean, h = feat.harmonics(paths)
+        return paths, mean, feat.motion_vectors(h), feat.leg_phases(h)
+
+    return jax.vmap(one)(chromosomes)
+
+
+def batch_knowledge(chromosomes, config: Config) -> list[dict]:
+    """:func:`gait_knowledge` of every gait of ``Chromosome[N]``, in one compiled program (a run's report
+    would otherwise dispatch and, in a fresh process, compile each small operation of it one by one)."""
+    paths, mean, vectors, phases = (np.asarray(x) for x in _knowledge_arrays(chromosomes, config))
+    return [{"paths": paths[i], "mean": mean[i], "motion_vectors": vectors[i], "phases": phases[i],
+             "groups": feat.phase_groups(phases[i], config.transfer.phase_tolerance_deg)}
+            for i in range(paths.shape[0])]
 
 
 def failures(history: dict) -> dict:
@@ -93,7 +115,7 @@ def results(history: dict, config: Config, tasks, evals: dict, backend: str) -> 
            "source": source_section(hs, config)}
     best = evals["best"]
     _, src_gaits, src_fit = best["source"]
-    knowledge = [gait_knowledge(_take(src_gaits, s), config) for s in range(seeds)]
+    knowledge = batch_knowledge(src_gaits, config)
     res["source"]["phases"] = [k["phases"].tolist() for k in knowledge]
     res["source"]["phase_groups"] = [k["groups"].tolist() for k in knowledge]
     res["best_gaits"] = {"source": gait_record(src_gaits, src_fit)}

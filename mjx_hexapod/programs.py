@@ -97,6 +97,19 @@ def _one_device(leaves) -> bool:
     return True
 
 
+def _named(fn, name: str):
+    """``fn``, or for a lambda a wrapper named ``name``: JAX names a program after its function, and the
+    compile log and ``benchmarks/compile_time.py`` should say which program took the time."""
+    if getattr(fn, "__name__", "") != "<lambda>":
+        return fn
+
+    def named(*args):
+        return fn(*args)
+
+    named.__name__ = named.__qualname__ = name
+    return named
+
+
 class StoredProgram:
     """``jax.jit(fn, donate_argnums)`` whose traced program is kept on disk between processes.
 
@@ -110,7 +123,7 @@ class StoredProgram:
     def __init__(self, fn, name: str, static=None, donate_argnums: tuple = (), when=None):
         self.fn, self.name, self.when = fn, name, when
         self.donate_argnums = tuple(donate_argnums)
-        self._jit = jax.jit(fn, donate_argnums=self.donate_argnums)
+        self._jit = jax.jit(_named(fn, name), donate_argnums=self.donate_argnums)
         self._static_bytes = value_bytes(static)
         self._calls: dict = {}  # key -> (jitted call of the exported program, output tree structure)
         self._off: set = set()  # keys that cannot be exported
@@ -167,7 +180,12 @@ class StoredProgram:
         return tuple(j for i in self.donate_argnums for j in range(starts[i], starts[i] + sizes[i]))
 
     def _wrap(self, exported, out_tree, treedef):
-        return jax.jit(lambda *leaves: exported.call(*leaves), donate_argnums=self._donated_leaves(treedef)), out_tree
+        def call(*leaves):
+            return exported.call(*leaves)
+
+        # named after the program, so that JAX's compile log and benchmarks/compile_time.py say which it is
+        call.__name__ = call.__qualname__ = f"{self.name}_stored"
+        return jax.jit(call, donate_argnums=self._donated_leaves(treedef)), out_tree
 
     def _load(self, path: Path, treedef):
         if not path.exists():

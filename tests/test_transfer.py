@@ -129,3 +129,21 @@ def test_transferred_gaits_keep_their_flat_ground_fitness(short_config):
     f_re = np.asarray(task.evaluate(rebuilt, jax.random.key(5)).total)
     assert np.all(f_src > 0.5), f_src  # walking gaits, so the ratio means something
     assert np.all(f_re >= 0.9 * f_src), (f_src, f_re)
+
+
+def test_the_reports_batched_knowledge_is_each_gaits_own():
+    """``analysis.batch_knowledge`` (one compiled program for all seeds' best gaits, as the report uses it)
+    gives every gait the paths, motion vectors, phases and groups of ``analysis.gait_knowledge`` alone."""
+    from mjx_hexapod import analysis
+
+    pop = init_population(jax.random.key(4), CFG, n=5)  # random gaits of 3 to 6 postures
+    pop = jax.tree.map(lambda a, b: jnp.concatenate([a, b[None]]), pop, mh.tripod_gait(CFG))
+    batched = analysis.batch_knowledge(pop, CFG)
+    assert len(batched) == 6 and len(set(np.asarray(pop.length).tolist())) > 1
+    for i, got in enumerate(batched):
+        alone = analysis.gait_knowledge(jax.tree.map(lambda x: x[i], pop), CFG)
+        assert set(got) == set(alone)
+        for k in ("paths", "mean", "motion_vectors", "phases"):
+            np.testing.assert_allclose(got[k], alone[k], atol=1e-5, err_msg=f"gait {i}, {k}")
+        np.testing.assert_array_equal(got["groups"], alone["groups"])
+    np.testing.assert_array_equal(batched[-1]["groups"], [1, 2, 2, 1, 1, 2])  # the tripod (Table III)
