@@ -12,7 +12,6 @@ from __future__ import annotations
 import functools
 
 import jax
-import jax.numpy as jnp
 import numpy as np
 
 from mjx_hexapod import features as feat
@@ -26,32 +25,34 @@ def per_seed(x, seeds: int, trials: int):
     return np.asarray(x, float).T.reshape(seeds, trials, -1).mean(1)
 
 
-def gait_knowledge(chromosome, config: Config) -> dict:
-    """Foot paths, motion vectors, phases and phase groups of one gait (numpy)."""
-    paths = np.asarray(feat.foot_paths(chromosome, config))
-    mean, c = feat.harmonics(jnp.asarray(paths))
-    phases = np.asarray(feat.leg_phases(c))
-    return {"paths": paths, "mean": np.asarray(mean), "motion_vectors": np.asarray(feat.motion_vectors(c)),
+def _knowledge_arrays(chromosome, config: Config):
+    """Foot paths, their mean, motion vectors and leg phases of one gait (JAX arrays)."""
+    paths = feat.foot_paths(chromosome, config)
+    mean, c = feat.harmonics(paths)
+    return paths, mean, feat.motion_vectors(c), feat.leg_phases(c)
+
+
+def _knowledge(paths, mean, vectors, phases, config: Config) -> dict:
+    phases = np.asarray(phases)
+    return {"paths": np.asarray(paths), "mean": np.asarray(mean), "motion_vectors": np.asarray(vectors),
             "phases": phases, "groups": feat.phase_groups(phases, config.transfer.phase_tolerance_deg)}
 
 
-@functools.partial(jax.jit, static_argnums=1)
-def _knowledge_arrays(chromosomes, config: Config):
-    def one(c):
-        paths = feat.foot_paths(c, config)
-        mean, h = feat.harmonics(paths)
-        return paths, mean, feat.motion_vectors(h), feat.leg_phases(h)
+def gait_knowledge(chromosome, config: Config) -> dict:
+    """Foot paths, motion vectors, phases and phase groups of one gait (numpy)."""
+    return _knowledge(*_knowledge_arrays(chromosome, config), config)
 
-    return jax.vmap(one)(chromosomes)
+
+@functools.partial(jax.jit, static_argnums=1)
+def _batch_knowledge_arrays(chromosomes, config: Config):
+    return jax.vmap(lambda c: _knowledge_arrays(c, config))(chromosomes)
 
 
 def batch_knowledge(chromosomes, config: Config) -> list[dict]:
     """:func:`gait_knowledge` of every gait of ``Chromosome[N]``, in one compiled program (a run's report
     would otherwise dispatch and, in a fresh process, compile each small operation of it one by one)."""
-    paths, mean, vectors, phases = (np.asarray(x) for x in _knowledge_arrays(chromosomes, config))
-    return [{"paths": paths[i], "mean": mean[i], "motion_vectors": vectors[i], "phases": phases[i],
-             "groups": feat.phase_groups(phases[i], config.transfer.phase_tolerance_deg)}
-            for i in range(paths.shape[0])]
+    arrays = [np.asarray(x) for x in _batch_knowledge_arrays(chromosomes, config)]
+    return [_knowledge(*(x[i] for x in arrays), config) for i in range(arrays[0].shape[0])]
 
 
 def failures(history: dict) -> dict:
@@ -151,12 +152,6 @@ def results(history: dict, config: Config, tasks, evals: dict, backend: str) -> 
         res["transfer_features"] = np.asarray(evals["features"], np.float32).astype(float).tolist()  # exact
     res["_knowledge"] = knowledge  # numpy, for the writers; removed before results.json
     return res
-
-
-def _take(tree, i):
-    import jax
-
-    return jax.tree.map(lambda x: x[i], tree)
 
 
 def summary_table(res: dict) -> str:

@@ -180,11 +180,7 @@ class StoredProgram:
         return tuple(j for i in self.donate_argnums for j in range(starts[i], starts[i] + sizes[i]))
 
     def _wrap(self, exported, out_tree, treedef):
-        def call(*leaves):
-            return exported.call(*leaves)
-
-        # named after the program, so that JAX's compile log and benchmarks/compile_time.py say which it is
-        call.__name__ = call.__qualname__ = f"{self.name}_stored"
+        call = _named(lambda *leaves: exported.call(*leaves), f"{self.name}_stored")
         return jax.jit(call, donate_argnums=self._donated_leaves(treedef)), out_tree
 
     def _load(self, path: Path, treedef):
