@@ -22,6 +22,12 @@
 #   bash benchmarks/gpu_suite.sh fidelity-ab OUT  # the fidelity check of one paper-shaped run (1 + 1 generations),
 #                                                  timed with .baseline-eval/ (`git archive 835e174`: before the
 #                                                  packed same-starts look) and with this version, cache off
+#   bash benchmarks/gpu_suite.sh report-ab OUT TGZ COND  # target 6: the evaluation and report of a finished run
+#                                                  (condition COND of the study folder in TGZ) made again by
+#                                                  resuming a copy without its results.json, with
+#                                                  .baseline-eval/ (an earlier version: `git archive REV`) and
+#                                                  with this version, each a fresh process with its own fresh
+#                                                  compilation cache; OUT/report_{old,new}.json: the timings
 #
 # CACHE_TGZ=FILE (any mode): the compilation cache unpacked from FILE first (study mode leaves OUT/jax-cache.tgz).
 # STOP_AFTER=S: baselines stop after S seconds (baselines.partial.json keeps each finished method); the
@@ -37,7 +43,7 @@
 # for Python 3.12, downloaded with `pip download --no-deps`).
 # Every step prints as it goes and writes JSON under OUT; nvidia-smi samples the GPU every 0.5 s.
 set -uo pipefail
-mode=${1:?mode: bench | paper | study | compile | baselines | fidelity-ab | physics}
+mode=${1:?mode: bench | paper | study | compile | baselines | fidelity-ab | report-ab | physics}
 out=${2:?output folder}
 mkdir -p "$out"
 python -m pip install -q --no-index --no-deps .wheels/*.whl 2>&1 | tail -1
@@ -135,6 +141,28 @@ fidelity-ab)
     (cd "$d" && MJX_HEXAPOD_CACHE= PYTHONPATH=$d python benchmarks/fidelity.py /tmp/fab --json "$out/fab_$v.json" \
       > "$out/fab_$v.log" 2>&1)
     echo "$v fidelity exit $? $((SECONDS - t)) s"
+  done
+  ;;
+report-ab)
+  tgz=${3:?report-ab: the tgz of a study folder}; cond=${4:?report-ab: a finished condition of it}
+  mkdir -p /tmp/rab && tar xzf "$tgz" -C /tmp/rab || exit 1
+  src=$(dirname "$(ls -d /tmp/rab/*/"$cond"/results.json)")
+  for v in old new; do
+    d=$PWD; [ $v = old ] && d=$PWD/.baseline-eval
+    rm -rf "/tmp/rab-$v" && cp -r "$src" "/tmp/rab-$v" && rm "/tmp/rab-$v/results.json"
+    t=$SECONDS
+    (cd "$d" && MJX_HEXAPOD_CACHE=/tmp/rab-cache-$v PYTHONPATH=$d python experiments/transfer.py \
+      --resume "/tmp/rab-$v" --no-progress > "$out/report_$v.log" 2>&1)
+    echo "$v resume exit $? $((SECONDS - t)) s"
+    python - "/tmp/rab-$v/results.json" "$out/report_$v.json" <<'PY'
+import json, sys
+r = json.load(open(sys.argv[1]))
+t = dict(r["timings"], generalisation=r["generalisation"])
+u = t.get("fidelity_unseen_terrains_s")  # absent where the run had no fidelity check
+t["unseen_terrains_and_report_s"] = None if u is None else round(u + t["report_s"], 3)
+json.dump(t, open(sys.argv[2], "w"), indent=1)
+print(sys.argv[2], {k: v for k, v in t.items() if k != "generalisation"}, flush=True)
+PY
   done
   ;;
 compile)

@@ -100,20 +100,27 @@ def _causes(fit: Fitness) -> dict:
     return {c: int(np.sum(np.asarray(getattr(fit, c)))) for c in CAUSES}
 
 
+def _packed_rows(task: HexapodTask, tables, pop: Chromosome, keys, perturb) -> Fitness:
+    """Program rows: row ``r`` evaluates ``pop[r]`` with key ``keys[r]`` on ``task`` with the block table
+    ``tables[r]`` (None where the task moves no blocks), so one call can hold several terrains' rows."""
+    return jax.vmap(lambda tb, x, k: task.with_table(tb).evaluate(x, k, perturb=perturb))(tables, pop, keys)
+
+
 class PackedEvaluator:
     """Evaluates any number of (gait, start-key) slots with one compiled program of a fixed shape.
 
     The shape is ``[runs, population]`` (the task's own initial evaluation),
     each slot evaluated with ``fitness.samples`` rollouts; ``perturb`` is a
     traced switch, so perturbed and unperturbed calls share the program, and
-    so do tasks on other terrain seeds.
+    so do tasks on other terrain seeds: each row carries its own block table
+    (:meth:`HexapodTask.with_table`), so the rows of one call may lie on
+    different terrains (:meth:`on_terrains`).
     """
 
     def __init__(self, runs: int, population: int, config: Config):
         self.runs, self.population, self.config = runs, population, config
-        self.evaluate_runs = StoredProgram(
-            lambda task, pop, keys, perturb: jax.vmap(lambda x, k: task.evaluate(x, k, perturb=perturb))(pop, keys),
-            "packed_evaluation", when=lambda task, *rest: task.backend == "mjx")
+        self.evaluate_runs = StoredProgram(_packed_rows, "packed_evaluation",
+                                           when=lambda task, *rest: task.backend == "mjx")
 
     def __call__(self, task: HexapodTask, gaits: Chromosome, copies: int, key, perturb: bool = True,
                  exact: bool | None = None) -> Fitness:
@@ -128,29 +135,66 @@ class PackedEvaluator:
         ``[copies, G]`` instead: the same numbers (a gait's starts depend on the key only, not on its place
         or the batch's size), without the padding of the fixed shape, which only saves MJX a compilation.
         """
+        return self.on_terrains([task], gaits, copies, [key], perturb, exact)[0]
+
+    def rows(self, task: HexapodTask, pop: Chromosome, keys, perturb) -> Fitness:
+        """The program itself on one task: ``pop[R, ...]`` with keys ``keys[R]``, every row on ``task``."""
+        return self.evaluate_runs(task, _tables(task, pop.length.shape[0]), pop, keys, perturb)
+
+    def on_terrains(self, tasks: list[HexapodTask], gaits: Chromosome, copies: int, keys: list,
+                    perturb: bool = True, exact: bool | None = None) -> list[Fitness]:
+        """``[self(task, gaits, copies, key) for task, key in zip(tasks, keys)]``, with the rows of all
+        tasks packed together: tasks that differ only in their block table (terrain seeds of one size)
+        share the program's calls, so T terrains' few rows fill calls that would each be mostly padding.
+        Each row's computation is its own, so the numbers are those of one call per task (tested)."""
+        if len(tasks) != len(keys):
+            raise ValueError(f"on_terrains: {len(tasks)} tasks but {len(keys)} keys")
         g = gaits.length.shape[0]
         host = jax.tree.map(np.asarray, gaits)
+        task = tasks[0]
         if task.backend == "native" if exact is None else exact:
-            pop = jax.tree.map(lambda x: jnp.asarray(np.broadcast_to(x, (copies,) + x.shape)), host)
-            keys = jax.vmap(lambda c: jax.random.fold_in(key, c))(jnp.arange(copies))
-            fit = self.evaluate_runs(task, pop, keys, jnp.float32(perturb))
-            return jax.tree.map(lambda x: np.ascontiguousarray(np.swapaxes(np.asarray(x), 0, 1)), fit)
+            out = []
+            for t, key in zip(tasks, keys):
+                pop = jax.tree.map(lambda x: jnp.asarray(np.broadcast_to(x, (copies,) + x.shape)), host)
+                rows = jax.vmap(lambda c: jax.random.fold_in(key, c))(jnp.arange(copies))
+                fit = self.rows(t, pop, rows, jnp.float32(perturb))
+                out.append(jax.tree.map(lambda x: np.ascontiguousarray(np.swapaxes(np.asarray(x), 0, 1)), fit))
+            return out
+        if not all(_same_but_table(task, t) for t in tasks[1:]):  # other models: one task at a time
+            return [self.on_terrains([t], gaits, copies, [k], perturb, exact)[0] for t, k in zip(tasks, keys)]
         blocks = [np.arange(g0, min(g0 + self.population, g)) for g0 in range(0, g, self.population)]
-        jobs = [(c, b) for c in range(copies) for b in range(len(blocks))]  # one program row each
+        jobs = [(t, c, b) for t in range(len(tasks)) for c in range(copies) for b in range(len(blocks))]
+        copy_keys = [jax.vmap(lambda c: jax.random.fold_in(key, c))(jnp.arange(copies)) for key in keys]
+        tables = [t.ground.table if t.ground is not None else None for t in tasks]
         parts = []
         for j0 in range(0, len(jobs), self.runs):
             chunk = jobs[j0:j0 + self.runs]
             rows = chunk + [chunk[-1]] * (self.runs - len(chunk))  # spare rows repeat the last job
-            pad = np.stack([np.resize(blocks[b], self.population) for _, b in rows])  # [runs, population]
+            pad = np.stack([np.resize(blocks[b], self.population) for _, _, b in rows])  # [runs, population]
             pop = jax.tree.map(lambda x: jnp.asarray(x[pad]), host)
-            keys = jax.vmap(lambda c: jax.random.fold_in(key, c))(jnp.asarray([c for c, _ in rows]))
-            fit = jax.tree.map(np.asarray, self.evaluate_runs(task, pop, keys, jnp.float32(perturb)))
-            parts += [(c, blocks[b], r, fit) for r, (c, b) in enumerate(chunk)]
-        result = jax.tree.map(lambda x: np.zeros((g, copies), x.dtype), parts[0][3])
-        for c, idx, r, fit in parts:
-            for acc, x in zip(jax.tree.leaves(result), jax.tree.leaves(fit)):
+            row_keys = jnp.stack([copy_keys[t][c] for t, c, _ in rows])
+            row_tables = None if tables[0] is None else \
+                jax.tree.map(lambda *xs: jnp.stack(xs), *[tables[t] for t, _, _ in rows])
+            fit = jax.tree.map(np.asarray, self.evaluate_runs(task, row_tables, pop, row_keys, jnp.float32(perturb)))
+            parts += [(t, c, blocks[b], r, fit) for r, (t, c, b) in enumerate(chunk)]
+        results = [jax.tree.map(lambda x: np.zeros((g, copies), x.dtype), parts[0][4]) for _ in tasks]
+        for t, c, idx, r, fit in parts:
+            for acc, x in zip(jax.tree.leaves(results[t]), jax.tree.leaves(fit)):
                 acc[idx, c] = x[r, :len(idx)]
-        return result
+        return results
+
+
+def _tables(task: HexapodTask, rows: int):
+    """``task``'s block table repeated for ``rows`` program rows (None where it moves no blocks)."""
+    table = task.ground.table if task.ground is not None else None
+    return None if table is None else jax.tree.map(lambda x: jnp.broadcast_to(x, (rows,) + x.shape), table)
+
+
+def _same_but_table(a: HexapodTask, b: HexapodTask) -> bool:
+    """Whether ``b`` is ``a`` on another terrain seed of the same size: equal but for the block table."""
+    strip = lambda t: t.with_table(None) if t.ground is not None else t
+    (la, ta), (lb, tb) = (jax.tree.flatten(strip(t)) for t in (a, b))
+    return ta == tb and all(np.shape(x) == np.shape(y) and np.array_equal(x, y) for x, y in zip(la, lb))
 
 
 FINAL_GROUPS = ("source", "target_transfer", "target_scratch")  # the best gaits at the end of a run
@@ -234,11 +278,11 @@ def fidelity_checks(groups: dict, experiment, key, other_backend: str | None = N
         final = [i for i, n in enumerate(names) if n in FINAL_GROUPS]
         if task_name == "target" and final and e.generalisation_terrains > 0:
             unseen = concatenate([groups[names[i]][1] for i in final])
-            rows = []
-            with timed(experiment, "fidelity_unseen_terrains_s"):
-                for j, ts in enumerate(terrain_seeds(cfg)):
-                    rows.append(_split(packed(experiment.task("target", terrain_seed=ts), unseen, e.fidelity_starts,
-                                              jax.random.fold_in(k, 10 + j)), [sizes[i] for i in final]))
+            seeds = terrain_seeds(cfg)
+            with timed(experiment, "fidelity_unseen_terrains_s"):  # every terrain's rows in the same calls
+                rows = [_split(f, [sizes[i] for i in final]) for f in packed.on_terrains(
+                    [experiment.task("target", terrain_seed=ts) for ts in seeds], unseen, e.fidelity_starts,
+                    [jax.random.fold_in(k, 10 + j) for j in range(len(seeds))])]
             for m, i in enumerate(final):
                 n, per = names[i], [r[m] for r in rows]  # this group on every unseen terrain
                 total = np.stack([r.total.mean(1) for r in per], 1)  # [G, terrains]
@@ -268,8 +312,9 @@ def generalisation(experiment, gaits: Chromosome, key) -> np.ndarray:
     """Fitness ``[G, terrains]`` of target gaits on the unseen terrains (``fidelity_starts`` perturbed starts)."""
     e = experiment.config.experiment
     packed = experiment.packed("target")
-    rows = [packed(experiment.task("target", terrain_seed=ts), gaits, e.fidelity_starts, jax.random.fold_in(key, j))
-            for j, ts in enumerate(terrain_seeds(experiment.config))]
+    seeds = terrain_seeds(experiment.config)
+    rows = packed.on_terrains([experiment.task("target", terrain_seed=ts) for ts in seeds], gaits, e.fidelity_starts,
+                              [jax.random.fold_in(key, j) for j in range(len(seeds))])
     return np.stack([r.total.mean(1) for r in rows], 1)
 
 

@@ -522,8 +522,8 @@ class Experiment:
         else:
             keys, pop = target_populations(self.features if features is None else features, self.config)
         k_run, pop, k_eval = evolution.initial_keys(keys, self.config, pop)
-        fit = self.packed(name).evaluate_runs(self.task(name), pop, k_eval,
-                                              jnp.float32(self.config.fitness.samples > 1))
+        fit = self.packed(name).rows(self.task(name), pop, k_eval,
+                                     jnp.float32(self.config.fitness.samples > 1))
         return k_run, pop, fit
 
     def _write_row(self, name: str, gen: int) -> None:

@@ -22,6 +22,8 @@ On the native backend ``evaluate`` is a ``jax.pure_callback`` into
 
 from __future__ import annotations
 
+import dataclasses
+
 import jax
 import jax.numpy as jnp
 import numpy as np
@@ -102,6 +104,19 @@ class HexapodTask:
         obj.mx, obj.ground, obj.qpos0 = children
         obj.model = obj._native.model if obj._native is not None else None
         return obj
+
+    def with_table(self, table) -> "HexapodTask":
+        """This task with the MJX window's block table ``table`` (a :class:`~mjx_hexapod.terrain.BlockTable`,
+        traced or not): another terrain seed of the same size is this task with that seed's table, the only
+        field in which the two differ. A task that moves no blocks (flat, native, full collision) takes
+        only None and is returned as it is."""
+        if self.ground is None or self.ground.table is None:
+            if table is not None:
+                raise ValueError(f"with_table: a {self.terrain} {self.backend} task moves no blocks; table must be None")
+            return self
+        children, aux = self.tree_flatten()
+        mx, ground, qpos0 = children
+        return HexapodTask.tree_unflatten(aux, (mx, dataclasses.replace(ground, table=table), qpos0))
 
     # ---------------------------------------------------------- properties
     @property

@@ -125,3 +125,33 @@ def test_divergence_is_flagged_not_raised(short_config):
     assert np.all(f.failed)
     assert np.all(f.total == absurd.fitness.worst)
     assert np.all(np.isfinite(f.heading))
+
+
+def test_several_terrains_share_the_packed_programs_calls(short_config):
+    """``PackedEvaluator.on_terrains``: the rows of several terrain seeds packed into the same calls of the
+    fixed-shape program (each row carrying its own block table) give every field of one call per terrain,
+    bit for bit on MJX (so seed 5's rows, run on seed 0's task with seed 5's table, are seed 5's task's);
+    natively the same method is one exact call per terrain.
+    3 gaits in blocks of 2, 2 copies, 2 terrains: 8 rows in 3
+    calls of 3 rows instead of 2 calls per terrain."""
+    from mjx_hexapod.evaluation import PackedEvaluator
+
+    cfg = override(short_config, {"fitness.samples": 2})
+    gaits = genome.stack([mh.tripod_gait(cfg), mh.tripod_gait(cfg, swing_deg=30.0),
+                          mh.tripod_gait(cfg, swing_deg=10.0)])
+    keys = [jax.random.key(4), jax.random.key(9)]
+    for backend in ("mjx", "native"):
+        tasks = [HexapodTask("rough", s, cfg, backend) for s in (0, 5)]
+        packed = PackedEvaluator(3, 2, cfg)
+        together = packed.on_terrains(tasks, gaits, 2, keys)
+        apart = [packed(t, gaits, 2, k) for t, k in zip(tasks, keys)]
+        for a, b in zip(together, apart):
+            assert a.total.shape == (3, 2)
+            for x, y in zip(jax.tree.leaves(a), jax.tree.leaves(b)):
+                np.testing.assert_array_equal(x, y)
+        assert not np.array_equal(together[0].total, together[1].total)  # the terrains differ
+        if backend == "mjx":  # seed 5's rows ran on seed 0's task with seed 5's table, and equal seed 5's own
+            assert packed.evaluate_runs._cache_size() == 1  # one program for one terrain and for two
+        else:
+            with pytest.raises(ValueError, match="table must be None"):
+                tasks[0].with_table(HexapodTask("rough", 0, cfg, "mjx").ground.table)
