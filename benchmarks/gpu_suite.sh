@@ -147,7 +147,7 @@ report-ab)
   tgz=${3:?report-ab: the tgz of a study folder}; cond=${4:?report-ab: a finished condition of it}
   mkdir -p /tmp/rab && tar xzf "$tgz" -C /tmp/rab || exit 1
   src=$(dirname "$(ls -d /tmp/rab/*/"$cond"/results.json)")
-  for v in old new; do
+  for v in ${ORDER:-old new}; do  # ORDER="new old": the other order, for a second look
     d=$PWD; [ $v = old ] && d=$PWD/.baseline-eval
     rm -rf "/tmp/rab-$v" && cp -r "$src" "/tmp/rab-$v" && rm "/tmp/rab-$v/results.json"
     t=$SECONDS
