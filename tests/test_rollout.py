@@ -144,6 +144,7 @@ def test_several_terrains_share_the_packed_programs_calls(short_config):
         tasks = [HexapodTask("rough", s, cfg, backend) for s in (0, 5)]
         packed = PackedEvaluator(3, 2, cfg)
         together = packed.on_terrains(tasks, gaits, 2, keys)
+        programs = packed.evaluate_runs._cache_size()  # (JAX counts a module function's programs process-wide)
         apart = [packed(t, gaits, 2, k) for t, k in zip(tasks, keys)]
         for a, b in zip(together, apart):
             assert a.total.shape == (3, 2)
@@ -151,7 +152,7 @@ def test_several_terrains_share_the_packed_programs_calls(short_config):
                 np.testing.assert_array_equal(x, y)
         assert not np.array_equal(together[0].total, together[1].total)  # the terrains differ
         if backend == "mjx":  # seed 5's rows ran on seed 0's task with seed 5's table, and equal seed 5's own
-            assert packed.evaluate_runs._cache_size() == 1  # one program for one terrain and for two
+            assert packed.evaluate_runs._cache_size() == programs  # one program for one terrain and for two
         else:
             with pytest.raises(ValueError, match="table must be None"):
                 tasks[0].with_table(HexapodTask("rough", 0, cfg, "mjx").ground.table)
