@@ -156,3 +156,16 @@ def test_several_terrains_share_the_packed_programs_calls(short_config):
         else:
             with pytest.raises(ValueError, match="table must be None"):
                 tasks[0].with_table(HexapodTask("rough", 0, cfg, "mjx").ground.table)
+
+
+def test_only_tasks_that_differ_in_their_table_share_a_packed_call(short_config):
+    """Rows of several terrains go into one call only where the tasks differ in the window's block table
+    alone; with MJX's all-blocks collision the terrain is in the model itself, so each task keeps its calls."""
+    from mjx_hexapod.evaluation import _same_but_table
+
+    window = [HexapodTask("rough", s, short_config, "mjx") for s in (0, 5)]
+    assert _same_but_table(*window) and _same_but_table(window[0], window[0])
+    full_cfg = override(short_config, {"terrain.mjx_collision": "all"})
+    full = [HexapodTask("rough", s, full_cfg, "mjx") for s in (0, 5)]
+    assert full[0].ground.table is None and not _same_but_table(*full)
+    assert not _same_but_table(window[0], HexapodTask("rough", 0, override(short_config, {"fitness.samples": 2}), "mjx"))
