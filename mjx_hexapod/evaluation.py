@@ -192,8 +192,13 @@ def _tables(task: HexapodTask, rows: int):
 
 def _same_but_table(a: HexapodTask, b: HexapodTask) -> bool:
     """Whether ``b`` is ``a`` on another terrain seed of the same size: equal but for the block table."""
-    strip = lambda t: t.with_table(None) if t.ground is not None else t
-    (la, ta), (lb, tb) = (jax.tree.flatten(strip(t)) for t in (a, b))
+    def rest(t: HexapodTask):  # the task's leaves and structure without its block table
+        children, aux = t.tree_flatten()
+        if t.ground is not None:
+            children = (children[0], dataclasses.replace(t.ground, table=None), children[2])
+        return jax.tree.flatten((children, aux))
+
+    (la, ta), (lb, tb) = rest(a), rest(b)
     return ta == tb and all(np.shape(x) == np.shape(y) and np.array_equal(x, y) for x, y in zip(la, lb))
 
 

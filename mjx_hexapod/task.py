@@ -114,6 +114,8 @@ class HexapodTask:
             if table is not None:
                 raise ValueError(f"with_table: a {self.terrain} {self.backend} task moves no blocks; table must be None")
             return self
+        if table is None:
+            raise ValueError("with_table: a task that moves blocks needs a table (None would leave its blocks unplaced)")
         children, aux = self.tree_flatten()
         mx, ground, qpos0 = children
         return HexapodTask.tree_unflatten(aux, (mx, dataclasses.replace(ground, table=table), qpos0))

@@ -169,3 +169,5 @@ def test_only_tasks_that_differ_in_their_table_share_a_packed_call(short_config)
     full = [HexapodTask("rough", s, full_cfg, "mjx") for s in (0, 5)]
     assert full[0].ground.table is None and not _same_but_table(*full)
     assert not _same_but_table(window[0], HexapodTask("rough", 0, override(short_config, {"fitness.samples": 2}), "mjx"))
+    with pytest.raises(ValueError, match="needs a table"):
+        window[0].with_table(None)
