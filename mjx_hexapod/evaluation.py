@@ -152,30 +152,31 @@ class PackedEvaluator:
         g = gaits.length.shape[0]
         host = jax.tree.map(np.asarray, gaits)
         task = tasks[0]
+        # copy c of task t starts from fold_in(keys[t], c): [tasks, copies] keys
+        copy_keys = jax.vmap(lambda k: jax.vmap(lambda c: jax.random.fold_in(k, c))(jnp.arange(copies)))(
+            jnp.stack(keys))
         if task.backend == "native" if exact is None else exact:
             out = []
-            for t, key in zip(tasks, keys):
+            for t, ks in zip(tasks, copy_keys):
                 pop = jax.tree.map(lambda x: jnp.asarray(np.broadcast_to(x, (copies,) + x.shape)), host)
-                rows = jax.vmap(lambda c: jax.random.fold_in(key, c))(jnp.arange(copies))
-                fit = self.rows(t, pop, rows, jnp.float32(perturb))
+                fit = self.rows(t, pop, ks, jnp.float32(perturb))
                 out.append(jax.tree.map(lambda x: np.ascontiguousarray(np.swapaxes(np.asarray(x), 0, 1)), fit))
             return out
         if not all(_same_but_table(task, t) for t in tasks[1:]):  # other models: one task at a time
             return [self.on_terrains([t], gaits, copies, [k], perturb, exact)[0] for t, k in zip(tasks, keys)]
         blocks = [np.arange(g0, min(g0 + self.population, g)) for g0 in range(0, g, self.population)]
         jobs = [(t, c, b) for t in range(len(tasks)) for c in range(copies) for b in range(len(blocks))]
-        copy_keys = [jax.vmap(lambda c: jax.random.fold_in(key, c))(jnp.arange(copies)) for key in keys]
-        tables = [t.ground.table if t.ground is not None else None for t in tasks]
+        tables = None if _table(task) is None else jax.tree.map(lambda *xs: jnp.stack(xs), *map(_table, tasks))
         parts = []
         for j0 in range(0, len(jobs), self.runs):
             chunk = jobs[j0:j0 + self.runs]
-            rows = chunk + [chunk[-1]] * (self.runs - len(chunk))  # spare rows repeat the last job
-            pad = np.stack([np.resize(blocks[b], self.population) for _, _, b in rows])  # [runs, population]
+            t_idx, c_idx, b_idx = (np.asarray(x) for x in zip(*(chunk + [chunk[-1]] * (self.runs - len(chunk)))))
+            # spare rows repeat the last job
+            pad = np.stack([np.resize(blocks[b], self.population) for b in b_idx])  # [runs, population]
             pop = jax.tree.map(lambda x: jnp.asarray(x[pad]), host)
-            row_keys = jnp.stack([copy_keys[t][c] for t, c, _ in rows])
-            row_tables = None if tables[0] is None else \
-                jax.tree.map(lambda *xs: jnp.stack(xs), *[tables[t] for t, _, _ in rows])
-            fit = jax.tree.map(np.asarray, self.evaluate_runs(task, row_tables, pop, row_keys, jnp.float32(perturb)))
+            row_tables = None if tables is None else jax.tree.map(lambda x: x[t_idx], tables)
+            fit = jax.tree.map(np.asarray, self.evaluate_runs(task, row_tables, pop, copy_keys[t_idx, c_idx],
+                                                              jnp.float32(perturb)))
             parts += [(t, c, blocks[b], r, fit) for r, (t, c, b) in enumerate(chunk)]
         results = [jax.tree.map(lambda x: np.zeros((g, copies), x.dtype), parts[0][4]) for _ in tasks]
         for t, c, idx, r, fit in parts:
@@ -184,9 +185,14 @@ class PackedEvaluator:
         return results
 
 
+def _table(task: HexapodTask):
+    """The MJX window's block table of ``task``, or None where it moves no blocks."""
+    return task.ground.table if task.ground is not None else None
+
+
 def _tables(task: HexapodTask, rows: int):
     """``task``'s block table repeated for ``rows`` program rows (None where it moves no blocks)."""
-    table = task.ground.table if task.ground is not None else None
+    table = _table(task)
     return None if table is None else jax.tree.map(lambda x: jnp.broadcast_to(x, (rows,) + x.shape), table)
 
 

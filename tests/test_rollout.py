@@ -131,9 +131,8 @@ def test_several_terrains_share_the_packed_programs_calls(short_config):
     """``PackedEvaluator.on_terrains``: the rows of several terrain seeds packed into the same calls of the
     fixed-shape program (each row carrying its own block table) give every field of one call per terrain,
     bit for bit on MJX (so seed 5's rows, run on seed 0's task with seed 5's table, are seed 5's task's);
-    natively the same method is one exact call per terrain.
-    3 gaits in blocks of 2, 2 copies, 2 terrains: 8 rows in 3
-    calls of 3 rows instead of 2 calls per terrain."""
+    natively the same method is one exact call per terrain. 3 gaits in blocks of 2, 2 copies, 2 terrains:
+    8 rows in 3 calls of 3 rows instead of 2 calls per terrain."""
     from mjx_hexapod.evaluation import PackedEvaluator
 
     cfg = override(short_config, {"fitness.samples": 2})
