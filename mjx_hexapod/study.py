@@ -239,14 +239,26 @@ def keep_report_data(folders, dest) -> list[Path]:
     results.json, config.json and post-hoc second looks; no checkpoints, no videos) into ``dest/<name>/``,
     so the report can be made again from ``dest`` once the run folders are gone. Conditions finished since
     the last copy are added: a file already in ``dest`` with the same bytes is left as it is, and ``study.json``
-    is replaced only by one that holds every condition of the kept one unchanged. Any other existing file is
-    never overwritten (a ``FileExistsError`` names it, and nothing is copied). Returns the copied folders."""
+    is replaced only by one that holds every condition of the kept one unchanged or, where the kept one has
+    it unfinished, carried on (its other fields the same, its kept ``segments_s`` still first). Any other
+    existing file is never overwritten (a ``FileExistsError`` names it, and nothing is copied). Returns the
+    copied folders."""
     import filecmp
     import shutil
 
-    def grows(new: Path, old: Path) -> bool:  # a study index that only gained conditions
+    def continues(now: dict | None, kept: dict) -> bool:  # the same entry, or an unfinished one carried on
+        if now == kept:
+            return True
+        if now is None or kept.get("finished", True):
+            return False
+        same = {k: v for k, v in kept.items() if k not in ("finished", "wall_s", "segments_s")}
+        done = kept.get("segments_s", [])
+        return (all(now.get(k) == v for k, v in same.items())
+                and now.get("segments_s", [])[:len(done)] == done)
+
+    def grows(new: Path, old: Path) -> bool:  # a study index that only gained conditions or carried them on
         a, b = (json.loads(x.read_text())["conditions"] for x in (new, old))
-        return all(a.get(name) == meta for name, meta in b.items())
+        return all(continues(a.get(name), meta) for name, meta in b.items())
 
     out = []
     for f in map(Path, folders):

@@ -72,6 +72,28 @@ def test_study_continues_runs_one_condition_and_reports(smoke_run, tmp_path):
     study.keep_report_data([out], tmp_path / "kept")
     assert (kept[0] / "share5" / "results.json").exists()
     assert json.loads((kept[0] / "study.json").read_text()) == index
+    # a condition kept unfinished (its study.json entry only: an unfinished run has no report files) may
+    # finish since: the index that carries it on replaces the kept one; one that rewrites its past is refused
+    index["conditions"]["share20"] = {"folder": "share20", "overrides": {}, "finished": False, "wall_s": 5.0,
+                                      "segments_s": [5.0]}
+    (out / "study.json").write_text(json.dumps(index))
+    study.keep_report_data([out], tmp_path / "kept")
+    index["conditions"]["share20"].update(finished=True, wall_s=12.0, segments_s=[5.0, 7.0])
+    (out / "study.json").write_text(json.dumps(index))
+    study.keep_report_data([out], tmp_path / "kept")
+    assert json.loads((kept[0] / "study.json").read_text()) == index
+    rewritten = json.loads(json.dumps(index))
+    rewritten["conditions"]["share20"]["segments_s"] = [4.0, 8.0]
+    (out / "study.json").write_text(json.dumps(rewritten))
+    with pytest.raises(FileExistsError, match="study.json"):  # share20 is kept finished: no entry may change
+        study.keep_report_data([out], tmp_path / "kept")
+    index["conditions"]["share20"].update(finished=False, wall_s=5.0, segments_s=[5.0])
+    (kept[0] / "study.json").write_text(json.dumps(index))  # kept unfinished again, with its first segment
+    with pytest.raises(FileExistsError, match="study.json"):  # a continuation whose first segment changed
+        study.keep_report_data([out], tmp_path / "kept")
+    del index["conditions"]["share20"]
+    (kept[0] / "study.json").write_text(json.dumps(index))
+    (out / "study.json").write_text(json.dumps(index))
     (out / "share0" / "second_look_hand.json").write_text(json.dumps(dict(look, command="changed")))
     with pytest.raises(FileExistsError, match="share0/second_look_hand.json .*refusing to overwrite"):
         study.keep_report_data([out], tmp_path / "kept")
