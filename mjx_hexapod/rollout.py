@@ -182,15 +182,27 @@ def _mjx_rollout_one(mx, ground: Ground, chromosome: Chromosome, qpos0, config: 
 
     zero = jnp.float32(0.0)
     carry = (data, zero, jnp.float32(-jnp.inf), zero, jnp.bool_(False))
-    carry, _ = jax.lax.scan(physics_step, carry, jnp.arange(settle))
+    # The settling runs as whole segments of ``rec`` steps where it can (``settle`` a multiple of
+    # ``rec``, as in every preset), in the same scan as the walk: the program then holds one copy of
+    # ``mjx.step``, not two (a scan for the settling and another for the walk trace it twice: twice
+    # the program to compile and to read back from the cache). The same steps either way; the
+    # frames of the settling segments but its last are dropped. A remainder of the settling, if
+    # any, runs in a scan of its own before them.
+    lead = settle % rec
+    if lead:
+        carry, _ = jax.lax.scan(physics_step, carry, jnp.arange(lead))
+    first_step = lead + jnp.arange(rec)
 
     def segment(carry, j):
-        carry, _ = jax.lax.scan(physics_step, carry, settle + j * rec + jnp.arange(rec))
+        carry, _ = jax.lax.scan(physics_step, carry, first_step + j * rec)
         return carry, frame(carry[0])
 
-    first = frame(carry[0])
-    (d, vmax, zmax, vzmax, bad), frames = jax.lax.scan(segment, carry, jnp.arange(n_frames(config) - 1))
-    fields = [jnp.concatenate([f0[None], fs], 0) for f0, fs in zip(first, frames)]
+    settling = settle // rec  # segments before the walk's first frame (frame 0 ends the last of them)
+    (d, vmax, zmax, vzmax, bad), frames = jax.lax.scan(segment, carry, jnp.arange(settling + n_frames(config) - 1))
+    if settling:
+        fields = [fs[settling - 1:] for fs in frames]
+    else:  # no settling: frame 0 is the start itself
+        fields = [jnp.concatenate([f0[None], fs], 0) for f0, fs in zip(frame(data), frames)]
     yaw = 2 * jnp.arctan2(qpos0[6], qpos0[3])
     return Trajectory(fields[0], fields[1], fields[2], vmax, zmax, vzmax, bad, yaw,
                       fields[3] if record_qpos else None)

@@ -89,6 +89,40 @@ def test_mjx_matches_native_and_other_seeds_reuse_the_program(terrain, parity_co
     assert len(traces) == 1
 
 
+@pytest.mark.parametrize("settle", [0.175, 0.0])
+def test_the_settling_shares_the_walks_scan_and_its_frames_match_native(settle):
+    """The MJX rollout runs the settling as segments of the walk's scan, so its program holds one copy of
+    ``mjx.step`` where the settling is whole segments (every preset; two copies before 2026-12-23) and
+    two where a remainder runs alone: counted as the lowered program's while loops, two scans (segments,
+    steps) and the step's own per copy. Either way the frames are those of native MuJoCo's own indexing
+    (frame k after step settle + k * record_every; with no settling, frame 0 the start), here with a
+    remainder (35 steps of settling, segments of 10) and with none: torso to 0.1 mm on flat ground.
+    With no settling the start's foot sensors are not in the comparison: MJX has not computed them
+    there (zeros) and native MuJoCo repeats its first step's (as before 2026-12-23 too)."""
+    from conftest import short
+    from mjx_hexapod import rollout as rollout_mod
+
+    config = short(episode=0.3, settle=settle, solver_iterations=10, ls_iterations=10)
+    assert (config.settle_steps, config.settle_steps % config.control.record_every) == \
+        ((35, 5) if settle else (0, 0))
+    batch = genome.stack([mh.tripod_gait(config), mh.tripod_gait(config, swing_deg=10.0)])
+    loops = lambda f, *a: jax.jit(f).lower(*a).as_text().count("stablehlo.while")
+    task = HexapodTask("flat", 0, config, "mjx")
+    offsets = jnp.zeros((2, 3))
+    data = rollout_mod.mjx.make_data(task.mx)
+    per_step = loops(rollout_mod.mjx.step, task.mx, data)
+    assert per_step >= 1
+    assert loops(lambda t, c: t.rollout(c, offsets), task, batch) == (3 + 2 * per_step if settle else 2 + per_step)
+    whole = HexapodTask("flat", 0, short(episode=0.3, settle=0.2, solver_iterations=10, ls_iterations=10), "mjx")
+    assert loops(lambda t, c: t.rollout(c, offsets), whole, batch) == 2 + per_step  # 40 steps: 4 segments
+    got, _ = task.trajectories(batch, samples=1)
+    ref, _ = HexapodTask("flat", 0, config, "native").trajectories(batch, samples=1)
+    assert got.body_pos.shape == ref.body_pos.shape and got.body_pos.shape[-2:] == (rollout_mod.n_frames(config), 3)
+    np.testing.assert_allclose(np.asarray(got.body_pos), np.asarray(ref.body_pos), atol=1e-4)
+    walk = slice(None) if settle else slice(1, None)  # feet: [..., frames, legs, 3]
+    np.testing.assert_allclose(np.asarray(got.feet)[..., walk, :, :], np.asarray(ref.feet)[..., walk, :, :], atol=5e-4)
+
+
 @pytest.mark.parametrize("backend", ["native", "mjx"])
 def test_batch_of_one_equals_batch_of_n_at_the_default_settings(backend, short_config):
     """The tripod and evolved gaits (tests/data) alone and inside a batch of 6: fitness within 1%.
