@@ -201,8 +201,10 @@ def _mjx_rollout_one(mx, ground: Ground, chromosome: Chromosome, qpos0, config: 
     (d, vmax, zmax, vzmax, bad), frames = jax.lax.scan(segment, carry, jnp.arange(settling + n_frames(config) - 1))
     if settling:
         fields = [fs[settling - 1:] for fs in frames]
-    else:  # no settling: frame 0 is the start itself
-        fields = [jnp.concatenate([f0[None], fs], 0) for f0, fs in zip(frame(data), frames)]
+    else:  # no settling: frame 0 is the start itself, its foot sensors (site positions) from its kinematics
+        start = mjx.kinematics(mx, data)
+        f0 = frame(start.replace(sensordata=start.site_xpos[mx.sensor_objid].reshape(-1)))
+        fields = [jnp.concatenate([a[None], fs], 0) for a, fs in zip(f0, frames)]
     yaw = 2 * jnp.arctan2(qpos0[6], qpos0[3])
     return Trajectory(fields[0], fields[1], fields[2], vmax, zmax, vzmax, bad, yaw,
                       fields[3] if record_qpos else None)
@@ -266,7 +268,8 @@ def rollout_native(model: mujoco.MjModel, datas, chromosomes: Chromosome, qpos: 
         q = traj_q[:, idx]
         walk_q = state[:, settle:, 1:1 + nq]
         walk_v = state[:, settle:, 1 + nq:1 + nq + nv]
-        sens = np.concatenate([sensor[:, :1], sensor], 1)[:, idx]
+        sens = np.concatenate([_start_sensors(model, d0, qpos[sl]) if settle == 0 else sensor[:, :1], sensor],
+                              1)[:, idx]
         # A rollout that MuJoCo reset (bad accelerations) jumps back in time.
         time = state[:, :, 0]
         reset = np.any(np.abs(np.diff(time, axis=1) - model.opt.timestep) > 0.5 * model.opt.timestep, axis=1)
@@ -281,6 +284,17 @@ def rollout_native(model: mujoco.MjModel, datas, chromosomes: Chromosome, qpos: 
             qpos_out[sl] = q
     yaw = (2 * np.arctan2(qpos[:, 6], qpos[:, 3])).astype(np.float32)
     return Trajectory(out["pos"], out["quat"], out["feet"], vmax, zmax, vzmax, nan, yaw, qpos_out)
+
+
+def _start_sensors(model: mujoco.MjModel, data, qpos: np.ndarray) -> np.ndarray:
+    """``[B, 1, nsensordata]``: the foot sensors (frame positions of sites) at the start states, before any
+    step (frame 0 of a rollout with no settling; MuJoCo's rollout gives the sensors after each step)."""
+    out = np.zeros((qpos.shape[0], 1, model.nsensordata))
+    for i, q in enumerate(qpos):
+        data.qpos[:] = q
+        mujoco.mj_kinematics(model, data)
+        out[i, 0] = data.site_xpos[model.sensor_objid].reshape(-1)
+    return out
 
 
 def make_datas(model: mujoco.MjModel, config: Config = DEFAULT) -> list:

@@ -96,9 +96,9 @@ def test_the_settling_shares_the_walks_scan_and_its_frames_match_native(settle):
     two where a remainder runs alone: counted as the lowered program's while loops, two scans (segments,
     steps) and the step's own per copy. Either way the frames are those of native MuJoCo's own indexing
     (frame k after step settle + k * record_every; with no settling, frame 0 the start), here with a
-    remainder (35 steps of settling, segments of 10) and with none: torso to 0.1 mm on flat ground.
-    With no settling the start's foot sensors are not in the comparison: MJX has not computed them
-    there (zeros) and native MuJoCo repeats its first step's (as before 2026-12-23 too)."""
+    remainder (35 steps of settling, segments of 10) and with none: torso to 0.1 mm on flat ground. With
+    no settling frame 0's feet are the start's own on both backends (before 2026-12-23: zeros on MJX,
+    native MuJoCo's first step's), checked against the keyframe's foot sites."""
     from conftest import short
     from mjx_hexapod import rollout as rollout_mod
 
@@ -119,8 +119,18 @@ def test_the_settling_shares_the_walks_scan_and_its_frames_match_native(settle):
     ref, _ = HexapodTask("flat", 0, config, "native").trajectories(batch, samples=1)
     assert got.body_pos.shape == ref.body_pos.shape and got.body_pos.shape[-2:] == (rollout_mod.n_frames(config), 3)
     np.testing.assert_allclose(np.asarray(got.body_pos), np.asarray(ref.body_pos), atol=1e-4)
-    walk = slice(None) if settle else slice(1, None)  # feet: [..., frames, legs, 3]
-    np.testing.assert_allclose(np.asarray(got.feet)[..., walk, :, :], np.asarray(ref.feet)[..., walk, :, :], atol=5e-4)
+    np.testing.assert_allclose(np.asarray(got.feet), np.asarray(ref.feet), atol=5e-4)
+    if not settle:  # feet: [..., frames, legs, 3]; both gaits start from the keyframe
+        import mujoco
+
+        model = HexapodTask("flat", 0, config, "native").model
+        data = mujoco.MjData(model)
+        mujoco.mj_resetDataKeyframe(model, data, 0)
+        mujoco.mj_kinematics(model, data)
+        feet0 = data.site_xpos[model.sensor_objid]
+        for feet in (got.feet, ref.feet):
+            np.testing.assert_allclose(np.asarray(feet)[..., 0, :, :].reshape(-1, 6, 3),
+                                       np.broadcast_to(feet0, (2, 6, 3)), atol=1e-6)
 
 
 @pytest.mark.parametrize("backend", ["native", "mjx"])
