@@ -156,9 +156,8 @@ class PackedEvaluator:
         copy_keys = jax.vmap(lambda k: jax.vmap(lambda c: jax.random.fold_in(k, c))(jnp.arange(copies)))(
             jnp.stack(keys))
         if task.backend == "native" if exact is None else exact:
-            out = []
-            for t, ks in zip(tasks, copy_keys):
-                pop = jax.tree.map(lambda x: jnp.asarray(np.broadcast_to(x, (copies,) + x.shape)), host)
+            out, pop = [], jax.tree.map(lambda x: jnp.asarray(np.broadcast_to(x, (copies,) + x.shape)), host)
+            for t, ks in zip(tasks, copy_keys):  # the same copies of the gaits on every task
                 fit = self.rows(t, pop, ks, jnp.float32(perturb))
                 out.append(jax.tree.map(lambda x: np.ascontiguousarray(np.swapaxes(np.asarray(x), 0, 1)), fit))
             return out

@@ -202,7 +202,7 @@ def _mjx_rollout_one(mx, ground: Ground, chromosome: Chromosome, qpos0, config: 
     if settling:
         fields = [fs[settling - 1:] for fs in frames]
     else:  # no settling: frame 0 is the start itself, its foot sensors (site positions) from its kinematics
-        start = mjx.kinematics(mx, data)
+        start = data if window else mjx.kinematics(mx, data)  # the window's placement computed it already
         f0 = frame(start.replace(sensordata=start.site_xpos[mx.sensor_objid].reshape(-1)))
         fields = [jnp.concatenate([a[None], fs], 0) for a, fs in zip(f0, frames)]
     yaw = 2 * jnp.arctan2(qpos0[6], qpos0[3])
