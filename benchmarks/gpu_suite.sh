@@ -19,6 +19,10 @@
 #                                                  or the defaults (new); both do not fit one command (425 s and
 #                                                  447 s on an H100), so run them in two calls on the same warm
 #                                                  machine (one card)
+#   bash benchmarks/gpu_suite.sh precision OUT  # the fidelity issue's matrix-product precision (control.matmul_precision):
+#                                                  two study conditions' final gaits on MJX at JAX's default
+#                                                  (TF32) and at float32, against their native fall_rate64.json,
+#                                                  and the rollout speed at both
 #   bash benchmarks/gpu_suite.sh fidelity-ab OUT  # the fidelity check of one paper-shaped run (1 + 1 generations),
 #                                                  timed with .baseline-eval/ (`git archive 835e174`: before the
 #                                                  packed same-starts look) and with this version, cache off
@@ -43,7 +47,7 @@
 # for Python 3.12, downloaded with `pip download --no-deps`).
 # Every step prints as it goes and writes JSON under OUT; nvidia-smi samples the GPU every 0.5 s.
 set -uo pipefail
-mode=${1:?mode: bench | paper | study | compile | baselines | fidelity-ab | report-ab | physics}
+mode=${1:?mode: bench | paper | study | compile | baselines | fidelity-ab | report-ab | physics | precision}
 out=${2:?output folder}
 mkdir -p "$out"
 python -m pip install -q --no-index --no-deps .wheels/*.whl 2>&1 | tail -1
@@ -130,6 +134,30 @@ physics)
   python benchmarks/protocol.py --out "/tmp/paper-$phys" --json "$out/paper_$phys.json" \
     --generations 10 --target-generations 10 --block 5 --backend mjx "${pset[@]}" "${@:4}"
   cp "/tmp/paper-$phys/metrics.jsonl" "$out/paper_${phys}_metrics.jsonl"
+  ;;
+precision)
+  # the fidelity issue's matrix-product precision: the final gaits of two study conditions (their physics:
+  # `default`, and `iter4_torque1.0` = the defaults) simulated on MJX with JAX's default precision (TF32
+  # tensor cores on this card) and with full float32, from the starts their native fall_rate64.json used
+  # (docs/data/gpu-study-full/COND/); then the rollout speed at both
+  mkdir -p runs
+  for c in default iter4_torque1.0; do
+    [ -d "runs/gpu-study-full/$c" ] || tar xzf docs/data/gpu-study-full-run.tgz -C runs --exclude='*/checkpoints/*' \
+      "gpu-study-full/$c" || exit 1
+    for p in default float32; do
+      t=$SECONDS
+      python benchmarks/fall_rate.py "runs/gpu-study-full/$c" --backend mjx --starts 64 --terrains 2 \
+        --physics "{\"control.matmul_precision\": \"$p\"}" --json "$out/fall_rate64_${c}_mjx_$p.json" \
+        > "$out/fall_rate64_${c}_mjx_$p.log" 2>&1
+      echo "$c $p: exit $? $((SECONDS - t)) s"; tail -4 "$out/fall_rate64_${c}_mjx_$p.log"
+    done
+  done
+  for p in default float32; do
+    python benchmarks/rollout.py --batches 16384 --native-batches --terrains flat --repeats 3 \
+      --set "control.matmul_precision=\"$p\"" --json "$out/rollout_flat_$p.json"
+    python benchmarks/rollout.py --batches 4096 --native-batches --terrains rough --repeats 3 \
+      --set "control.matmul_precision=\"$p\"" --json "$out/rollout_rough_$p.json"
+  done
   ;;
 fidelity-ab)
   python experiments/transfer.py --preset paper --generations 1 --target-generations 1 --block 1 --backend mjx \

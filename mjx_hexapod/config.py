@@ -16,6 +16,10 @@ import math
 from typing import Any, Mapping
 
 
+# control.matmul_precision: the names jax.default_matmul_precision takes ("default": leave JAX's own)
+MATMUL_PRECISIONS = ("default", "tensorfloat32", "float32")
+
+
 class ConfigError(ValueError):
     """A config field (or CLI option) holds a value outside what is allowed."""
 
@@ -82,6 +86,10 @@ class ControlConfig:
     solver_iterations: int = F(4, "Newton solver iterations per step (docs/design.md: 1 is chaotic, 2 until "
                                    "2026-12-22)")
     ls_iterations: int = F(8, "line-search iterations per solver iteration (6 until 2026-12-22)")
+    matmul_precision: str = F("default", "precision of the MJX physics' float32 matrix products: 'default' "
+                                         "(JAX's: TensorFloat-32 tensor cores on NVIDIA GPUs since Ampere, "
+                                         "float32 on a CPU), 'tensorfloat32' or 'float32' (full float32 "
+                                         "everywhere); the native backend is float64 whatever it says")
     timing: str = F("posture", "'posture': every posture lasts posture_duration (the cycle grows with n); "
                                "'cycle': the cycle lasts cycle_period whatever n")
     posture_duration: float = F(0.2, "time to reach one posture [s] (timing 'posture')")
@@ -388,6 +396,8 @@ def validate(c: Config) -> Config:
     _check(1e-4 <= k.timestep <= 0.02, "control.timestep", k.timestep, "1e-4..0.02 s")
     _check(1 <= k.solver_iterations <= 100, "control.solver_iterations", k.solver_iterations, "1..100")
     _check(1 <= k.ls_iterations <= 100, "control.ls_iterations", k.ls_iterations, "1..100")
+    _check(k.matmul_precision in MATMUL_PRECISIONS, "control.matmul_precision", k.matmul_precision,
+           " or ".join(repr(v) for v in MATMUL_PRECISIONS))
     _check(k.timing in ("posture", "cycle"), "control.timing", k.timing, "'posture' or 'cycle'")
     _check(k.posture_duration >= k.timestep, "control.posture_duration", k.posture_duration,
            f">= control.timestep ({k.timestep})")

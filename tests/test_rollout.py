@@ -133,6 +133,31 @@ def test_the_settling_shares_the_walks_scan_and_its_frames_match_native(settle):
                                        np.broadcast_to(feet0, (2, 6, 3)), atol=1e-6)
 
 
+def test_every_matrix_product_of_the_mjx_step_takes_the_configured_precision():
+    """``control.matmul_precision`` reaches every ``dot_general`` of the lowered MJX rollout (the whole of
+    ``mjx.step``: smooth dynamics, collision, constraint solver): JAX's DEFAULT, which on NVIDIA GPUs
+    since Ampere lets float32 products run on TF32 tensor cores, or HIGHEST ('float32'). A bad name is a
+    ConfigError naming the field."""
+    import re
+
+    from conftest import short
+    from mjx_hexapod.config import ConfigError
+
+    seen = {}
+    for name, level in (("default", "DEFAULT"), ("float32", "HIGHEST")):
+        config = override(short(episode=0.1, settle=0.0), {"control.matmul_precision": name})
+        task = HexapodTask("rough", 0, config, "mjx")
+        text = jax.jit(lambda t, c: t.rollout(c, jnp.zeros((1, 3)))).lower(
+            task, genome.stack([mh.tripod_gait(config)])).as_text()
+        dots = re.findall(r"stablehlo\.dot_general.*", text)
+        levels = [m.group(1) if m else None for m in (re.search(r"precision = \[(\w+), \1\]", d) for d in dots)]
+        assert len(dots) > 20 and set(levels) == {level}, (name, len(dots), set(levels))
+        seen[name] = len(dots)
+    assert seen["default"] == seen["float32"]  # the same program but for the precision
+    with pytest.raises(ConfigError, match="control.matmul_precision"):
+        override(short(), {"control.matmul_precision": "tf32"})
+
+
 @pytest.mark.parametrize("backend", ["native", "mjx"])
 def test_batch_of_one_equals_batch_of_n_at_the_default_settings(backend, short_config):
     """The tripod and evolved gaits (tests/data) alone and inside a batch of 6: fitness within 1%.
