@@ -140,13 +140,15 @@ precision)
   # `default`, and `iter4_torque1.0` = the defaults) simulated on MJX with JAX's default precision (TF32
   # tensor cores on this card) and with full float32, from the starts their native fall_rate64.json used
   # (docs/data/gpu-study-full/COND/); then the rollout speed at both
-  mkdir -p runs
+  # (unpacked under /tmp, not runs/: a runs/gpu-study-full of two conditions would stop `study` mode from
+  # unpacking the whole study on this warm machine, and the study would start its condition anew)
+  mkdir -p /tmp/precision
   for c in default iter4_torque1.0; do
-    [ -d "runs/gpu-study-full/$c" ] || tar xzf docs/data/gpu-study-full-run.tgz -C runs --exclude='*/checkpoints/*' \
-      "gpu-study-full/$c" || exit 1
+    [ -d "/tmp/precision/gpu-study-full/$c" ] || tar xzf docs/data/gpu-study-full-run.tgz -C /tmp/precision \
+      --exclude='*/checkpoints/*' "gpu-study-full/$c" || exit 1
     for p in default float32; do
       t=$SECONDS
-      python benchmarks/fall_rate.py "runs/gpu-study-full/$c" --backend mjx --starts 64 --terrains 2 \
+      python benchmarks/fall_rate.py "/tmp/precision/gpu-study-full/$c" --backend mjx --starts 64 --terrains 2 \
         --physics "{\"control.matmul_precision\": \"$p\"}" --json "$out/fall_rate64_${c}_mjx_$p.json" \
         > "$out/fall_rate64_${c}_mjx_$p.log" 2>&1
       echo "$c $p: exit $? $((SECONDS - t)) s"; tail -4 "$out/fall_rate64_${c}_mjx_$p.log"

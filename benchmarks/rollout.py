@@ -64,11 +64,8 @@ def bench(backend, terrain_name, batch, config, repeats):
 
 def profile(terrain_name, batch, config, repeats=5):
     """Time the parts of one MJX step on ``batch`` states after a short settle: returns ms per part."""
-    from mujoco.mjx._src import collision_driver, constraint, forward, smooth, solver
-
     task = HexapodTask(terrain_name, 0, config, "mjx")
     mx, ground = task.mx, task.ground
-    chrom = population(batch, config)
     qpos = jnp.broadcast_to(task.qpos0, (batch, task.qpos0.shape[0]))
     from mujoco import mjx
 
@@ -77,6 +74,13 @@ def profile(terrain_name, batch, config, repeats=5):
         d = jax.vmap(lambda x: mjx.kinematics(mx, x))(d)
     place = (lambda x: rollout._place_proxies(mx, ground, x, config)) if ground.table is not None else (lambda x: mx)
     step = jax.jit(jax.vmap(lambda x: mjx.step(place(x), x)))
+    with rollout.matmul_precision(config):  # the parts are traced (and jitted) below, at their first call
+        return _profile_parts(d, step, place, repeats)
+
+
+def _profile_parts(d, step, place, repeats):
+    from mujoco.mjx._src import collision_driver, constraint, forward, smooth, solver
+
     for _ in range(50):
         d = step(d)
     parts = {
@@ -98,7 +102,6 @@ def profile(terrain_name, batch, config, repeats=5):
             jax.block_until_ready(fn(d))
             times.append(time.perf_counter() - t0)
         out[name] = 1e3 * float(np.median(times))
-    del chrom
     return out
 
 

@@ -86,10 +86,11 @@ class ControlConfig:
     solver_iterations: int = F(4, "Newton solver iterations per step (docs/design.md: 1 is chaotic, 2 until "
                                    "2026-12-22)")
     ls_iterations: int = F(8, "line-search iterations per solver iteration (6 until 2026-12-22)")
-    matmul_precision: str = F("default", "precision of the MJX physics' float32 matrix products: 'default' "
-                                         "(JAX's: TensorFloat-32 tensor cores on NVIDIA GPUs since Ampere, "
-                                         "float32 on a CPU), 'tensorfloat32' or 'float32' (full float32 "
-                                         "everywhere); the native backend is float64 whatever it says")
+    matmul_precision: str = F("float32", "precision of the MJX physics' float32 matrix products: 'float32' "
+                                         "(full float32 on every device), 'tensorfloat32', or 'default' (JAX's: "
+                                         "TensorFloat-32 tensor cores on NVIDIA GPUs since Ampere, float32 on "
+                                         "a CPU; what every run saved before 2026-12-23 used); the native "
+                                         "backend is float64 whatever it says")
     timing: str = F("posture", "'posture': every posture lasts posture_duration (the cycle grows with n); "
                                "'cycle': the cycle lasts cycle_period whatever n")
     posture_duration: float = F(0.2, "time to reach one posture [s] (timing 'posture')")
@@ -256,7 +257,8 @@ def tuplify(x: Any) -> Any:
 
 
 def from_dict(d: Mapping[str, Any]) -> Config:
-    """Inverse of :meth:`Config.to_dict`; unknown sections or fields are an error."""
+    """Inverse of :meth:`Config.to_dict`; unknown sections or fields are an error. A saved section without a
+    field added since (:data:`_SAVED_BEFORE`) gets the value the runs saved before it ran with."""
     kwargs = {}
     for name, values in d.items():
         if name not in _SECTION_CLASSES:
@@ -266,8 +268,14 @@ def from_dict(d: Mapping[str, Any]) -> Config:
         unknown = set(values) - known
         if unknown:
             raise ConfigError(f"unknown field(s) {sorted(unknown)} in section {name!r}")
+        values = {**_SAVED_BEFORE.get(name, {}), **values}
         kwargs[name] = cls(**{k: tuplify(v) for k, v in values.items()})
     return validate(Config(**kwargs))
+
+
+# Fields added after runs were saved without them, with the value those runs ran with (not today's default):
+# a saved config read back means the physics it was run with
+_SAVED_BEFORE = {"control": {"matmul_precision": "default"}}
 
 
 def override(config: Config, dotted: Mapping[str, Any]) -> Config:

@@ -217,12 +217,15 @@ def rollout_mjx(mx, ground: Ground, chromosomes: Chromosome, qpos: jax.Array, co
     The model and the ground are arguments, so callers under ``jit`` pass them
     in as arrays and the compiled program is shared by every terrain seed.
     """
-    run = jax.vmap(lambda c, q: _mjx_rollout_one(mx, ground, c, q, config, record_qpos))
-    if config.control.matmul_precision == "default":
-        return run(chromosomes, qpos)
-    # a trace-time setting: the matrix products traced inside (the whole of mjx.step) take it
-    with jax.default_matmul_precision(config.control.matmul_precision):
-        return run(chromosomes, qpos)
+    with matmul_precision(config):
+        return jax.vmap(lambda c, q: _mjx_rollout_one(mx, ground, c, q, config, record_qpos))(chromosomes, qpos)
+
+
+def matmul_precision(config: Config):
+    """The context that gives the matrix products traced inside it (the whole of ``mjx.step``)
+    ``control.matmul_precision``: a trace-time setting, so wrap the tracing (a jitted function's body)."""
+    p = config.control.matmul_precision
+    return contextlib.nullcontext() if p == "default" else jax.default_matmul_precision(p)
 
 
 # ------------------------------------------------------------------------ native

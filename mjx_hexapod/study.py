@@ -42,7 +42,8 @@ from mjx_hexapod.config import Config, override
 
 # the physics of the defaults until 2026-12-22 (the 20-seed GPU study's ``default`` ran with it); the physics
 # conditions below name every field they set, so each means the same whatever the defaults
-_ITER2_TORQUE3 = {"control.solver_iterations": 2, "control.ls_iterations": 6, "robot.max_torque": 3.0}
+_ITER2_TORQUE3 = {"control.solver_iterations": 2, "control.ls_iterations": 6, "robot.max_torque": 3.0,
+                  "control.matmul_precision": "default"}  # and JAX's matmul precision (TF32 on its GPUs)
 _ITER4 = {"control.solver_iterations": 4, "control.ls_iterations": 8}
 _ITER4_TORQUE1 = {**_ITER4, "robot.max_torque": 1.0}  # the defaults' physics since 2026-12-22
 

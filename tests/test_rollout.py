@@ -158,6 +158,21 @@ def test_every_matrix_product_of_the_mjx_step_takes_the_configured_precision():
         override(short(), {"control.matmul_precision": "tf32"})
 
 
+def test_a_config_saved_before_matmul_precision_reads_back_as_the_precision_it_ran_with():
+    """The default is full float32 since 2026-12-23; a run saved before (no such field: JAX's default, TF32
+    on the GPU study's cards) reads back as 'default', so a resumed or re-simulated run keeps its physics."""
+    from mjx_hexapod.config import DEFAULT, from_dict
+
+    assert DEFAULT.control.matmul_precision == "float32"
+    saved = DEFAULT.to_dict()
+    assert from_dict(saved).control.matmul_precision == "float32"  # a run saved since: as saved
+    del saved["control"]["matmul_precision"]
+    assert from_dict(saved).control.matmul_precision == "default"
+    kept = json.loads((Path(__file__).parents[1] / "docs/data/gpu-study-full/default/config.json").read_text())
+    assert "matmul_precision" not in kept["config"]["control"]
+    assert from_dict(kept["config"]).control.matmul_precision == "default"
+
+
 @pytest.mark.parametrize("backend", ["native", "mjx"])
 def test_batch_of_one_equals_batch_of_n_at_the_default_settings(backend, short_config):
     """The tripod and evolved gaits (tests/data) alone and inside a batch of 6: fitness within 1%.
