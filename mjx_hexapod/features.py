@@ -72,7 +72,8 @@ def harmonics(paths):
     m = paths.shape[0]
     w = jnp.exp(-2j * jnp.pi * jnp.arange(m) / m)
     mean = jnp.mean(paths, 0)
-    c = (2.0 / m) * jnp.tensordot(w, paths.astype(jnp.complex64), axes=(0, 0))
+    # full float32 on every device, as forward_kinematics (a GPU would otherwise use TF32 tensor cores)
+    c = (2.0 / m) * jnp.tensordot(w, paths.astype(jnp.complex64), axes=(0, 0), precision=jax.lax.Precision.HIGHEST)
     return mean, c
 
 

@@ -16,6 +16,9 @@ body (torso) frame.
 
 from __future__ import annotations
 
+import functools
+
+import jax
 import jax.numpy as jnp
 import numpy as np
 
@@ -96,18 +99,24 @@ def forward_kinematics(angles, config: Config = DEFAULT):
     def along_x(length):
         return _tr(jnp.broadcast_to(jnp.array([length, 0.0, 0.0], dtype), th1.shape + (3,)))
 
-    t = (
-        _tr(jnp.broadcast_to(mount, th1.shape + (3,)))
-        @ _rot_z(jnp.broadcast_to(yaw, th1.shape))
-        @ _rot_z(sgn * th1)
-        @ along_x(r.l1)
-        @ _rot_y(th2)
-        @ along_x(r.l2)
-        @ _rot_y(th3)
-        @ along_x(r.l3)
-    )
+    t = functools.reduce(_matmul, [
+        _tr(jnp.broadcast_to(mount, th1.shape + (3,))),
+        _rot_z(jnp.broadcast_to(yaw, th1.shape)),
+        _rot_z(sgn * th1),
+        along_x(r.l1),
+        _rot_y(th2),
+        along_x(r.l2),
+        _rot_y(th3),
+        along_x(r.l3),
+    ])
     u = jnp.array([0.0, 0.0, 0.0, 1.0], dtype)
-    return (t @ u)[..., :3]
+    return _matmul(t, u)[..., :3]
+
+
+# full float32 on every device: JAX's default lets a GPU since Ampere multiply float32 on TF32 tensor cores
+# (a 10-bit mantissa: about 0.1 mm on a 0.2 m foot position), so the foot paths the transfer reads would
+# depend on the card (docs/design.md, "The GPU's matrix products")
+_matmul = functools.partial(jnp.matmul, precision=jax.lax.Precision.HIGHEST)
 
 
 def inverse_kinematics(feet, config: Config = DEFAULT):

@@ -73,3 +73,20 @@ def test_fk_batch_shapes(shape):
     x = np.zeros(shape, np.float32)
     out = mh.forward_kinematics(x)
     assert out.shape == (shape[:-1] if shape[-1] == 18 else shape[:-2]) + (6, 3)
+
+
+def test_forward_kinematics_and_the_harmonic_fit_multiply_in_full_float32_on_every_device():
+    """Every matrix product of Eq. (1) and of the foot paths' first harmonic (what the transfer reads) asks
+    for HIGHEST precision, so a GPU that would run JAX's default on TF32 tensor cores (about 0.1 mm on a
+    foot) gives the knowledge a CPU does."""
+    import re
+
+    import jax
+    import jax.numpy as jnp
+
+    from mjx_hexapod import features
+
+    for fn, n in ((mh.forward_kinematics, 8), (features.harmonics, 1)):
+        text = jax.jit(fn).lower(jnp.zeros((4, 6, 3), jnp.float32)).as_text()
+        dots = re.findall(r"stablehlo\.dot_general.*", text)
+        assert len(dots) == n and all("precision = [HIGHEST, HIGHEST]" in d for d in dots), (fn, dots)
