@@ -23,6 +23,10 @@
 #                                                  two study conditions' final gaits on MJX at JAX's default
 #                                                  (TF32) and at float32, against their native fall_rate64.json,
 #                                                  and the rollout speed at both
+#   bash benchmarks/gpu_suite.sh xla-flags OUT  # the speed issue's launch latency: rollouts at batches 480, 2,400
+#                                                  and 16,384 under XLA's defaults, with while loops in command
+#                                                  buffers, and with Triton GEMMs, a process each (same
+#                                                  fitness bit for bit, or the variant changes the physics)
 #   bash benchmarks/gpu_suite.sh fidelity-ab OUT  # the fidelity check of one paper-shaped run (1 + 1 generations),
 #                                                  timed with .baseline-eval/ (`git archive 835e174`: before the
 #                                                  packed same-starts look) and with this version, cache off
@@ -47,7 +51,7 @@
 # for Python 3.12, downloaded with `pip download --no-deps`).
 # Every step prints as it goes and writes JSON under OUT; nvidia-smi samples the GPU every 0.5 s.
 set -uo pipefail
-mode=${1:?mode: bench | paper | study | compile | baselines | fidelity-ab | report-ab | physics | precision}
+mode=${1:?mode: bench | paper | study | compile | baselines | fidelity-ab | report-ab | physics | precision | xla-flags}
 out=${2:?output folder}
 mkdir -p "$out"
 python -m pip install -q --no-index --no-deps .wheels/*.whl 2>&1 | tail -1
@@ -159,6 +163,24 @@ precision)
       --set "control.matmul_precision=\"$p\"" --json "$out/rollout_flat_$p.json"
     python benchmarks/rollout.py --batches 4096 --native-batches --terrains rough --repeats 3 \
       --set "control.matmul_precision=\"$p\"" --json "$out/rollout_rough_$p.json"
+  done
+  ;;
+xla-flags)
+  # the speed issue's launch latency: MJX rollouts at the strict protocol's batches (480: a target generation
+  # at K = 1, 2,400: a source one) and at 16,384, flat and rough, in a fresh process per XLA_FLAGS variant:
+  # XLA's defaults; with while loops and conditionals in command buffers too (CUDA graphs with conditional
+  # nodes: a loop runs on the device without the host deciding each iteration; the default set is FUSION,
+  # CUBLAS, CUBLASLT, CUSTOM_CALL, CUDNN, DYNAMIC_SLICE_FUSION); and the Triton GEMM emitter for every
+  # product (MJX's docs). A variant must give the same fitness bit for bit (rollout.py's fitness_sha).
+  cmd=FUSION,CUBLAS,CUBLASLT,CUSTOM_CALL,CUDNN,DYNAMIC_SLICE_FUSION
+  variants=("default|" "while|--xla_gpu_enable_command_buffer=$cmd,WHILE,CONDITIONAL"
+            "triton|--xla_gpu_triton_gemm_any=true")
+  for v in "${variants[@]}"; do
+    name=${v%%|*}; flags=${v#*|}
+    for t in flat rough; do
+      XLA_FLAGS="${XLA_FLAGS:-} $flags" python benchmarks/rollout.py --batches 480 2400 16384 --native-batches \
+        --terrains $t --repeats 3 --json "$out/xla_${name}_$t.json" 2>&1 | grep -v "^Failed to import"
+    done
   done
   ;;
 fidelity-ab)

@@ -11,11 +11,15 @@ rollout stops working and would inflate it). ``--set section.field=value``
 changes the physics (e.g. ``--set control.solver_iterations=1``) to compare
 settings in one command. ``--profile`` times the parts of one MJX physics
 step (kinematics, collision, constraint solve, rest) on a batch. Prints a
-Markdown table and, with ``--json``, writes the rows.
+Markdown table and, with ``--json``, writes the rows; each row has a digest
+of its fitness array (``fitness_sha``), so settings that must not change the
+numbers (``XLA_FLAGS``, printed) can be compared bit for bit.
 """
 
 import argparse
+import hashlib
 import json
+import os
 import sys
 import time
 
@@ -55,7 +59,10 @@ def bench(backend, terrain_name, batch, config, repeats):
     f = fitness(jax.tree.map(np.asarray, traj), config, task.area_half_width, task.launch_height)
     bad = int(np.sum(np.asarray(f.failures)))
     med = float(np.median(times))
-    return {"backend": backend, "terrain": terrain_name, "collision": config.terrain.mjx_collision, "batch": batch,
+    total = np.asarray(f.total, np.float32)
+    # what the rollouts computed, to compare settings that must not change it (XLA flags) bit for bit
+    digest = hashlib.sha256(np.ascontiguousarray(total).tobytes()).hexdigest()[:16]
+    return {"fitness_sha": digest, "fitness_mean": float(total.astype(np.float64).mean()), "backend": backend, "terrain": terrain_name, "collision": config.terrain.mjx_collision, "batch": batch,
             "steps": config.total_steps, "first_call_s": round(first, 2), "median_s": round(med, 4),
             "steps_per_s": (batch - bad) * config.total_steps / med, "failed": bad,
             "solver_iterations": config.control.solver_iterations, "ls_iterations": config.control.ls_iterations,
@@ -127,9 +134,11 @@ def main():
     a = p.parse_args()
     base = override(DEFAULT, {"control.episode_time": a.episode_time, "control.settle_time": 0.2, **parse_sets(a.set)})
     rows = []
-    print(f"device: {jax.devices()[0]}; settings: {parse_sets(a.set) or 'defaults'}", flush=True)
-    print("| backend | terrain | collision | batch | steps/s | median s | first call s | failed |", flush=True)
-    print("|---|---|---|---:|---:|---:|---:|---:|", flush=True)
+    print(f"device: {jax.devices()[0]}; settings: {parse_sets(a.set) or 'defaults'}; "
+          f"XLA_FLAGS: {os.environ.get('XLA_FLAGS', '')!r}", flush=True)
+    print("| backend | terrain | collision | batch | steps/s | median s | first call s | failed | fitness sha |",
+          flush=True)
+    print("|---|---|---|---:|---:|---:|---:|---:|---|", flush=True)
     for terrain_name in a.terrains:
         kinds = a.collision if terrain_name == "rough" else ["-"]
         for kind in kinds:
@@ -140,8 +149,8 @@ def main():
                     r = bench(backend, terrain_name, b, cfg, a.repeats)
                     rows.append(r)
                     print(f"| {backend} | {terrain_name} | {kind if backend == 'mjx' else 'full'} | {b} | "
-                          f"{r['steps_per_s']:,.0f} | {r['median_s']} | {r['first_call_s']} | {r['failed']} |",
-                          flush=True)
+                          f"{r['steps_per_s']:,.0f} | {r['median_s']} | {r['first_call_s']} | {r['failed']} | "
+                          f"{r['fitness_sha']} |", flush=True)
                     if a.json:
                         with open(a.json, "w") as fh:
                             json.dump(rows, fh, indent=1)
