@@ -182,6 +182,13 @@ xla-flags)
         --terrains $t --repeats 3 --json "$out/xla_${name}_$t.json" 2>&1 | grep -v "^Failed to import"
     done
   done
+  # and a physics setting beside them: under vmap MJX's line search (a scan of lax.cond, made a select)
+  # computes all ls_iterations; 4 instead of the defaults' 8 left 319 of 320 MJX rollouts bit for bit
+  # the same on the CPU (docs/performance.md, target 2)
+  for t in flat rough; do
+    python benchmarks/rollout.py --batches 480 2400 16384 --native-batches --terrains $t --repeats 3 \
+      --set control.ls_iterations=4 --json "$out/ls4_$t.json" 2>&1 | grep -v "^Failed to import"
+  done
   ;;
 fidelity-ab)
   python experiments/transfer.py --preset paper --generations 1 --target-generations 1 --block 1 --backend mjx \
