@@ -48,10 +48,10 @@ import jax
 import numpy as np
 from scipy.stats import spearmanr
 
+from mjx_hexapod.analysis import gaits_from_records
 from mjx_hexapod.config import ConfigError, override
 from mjx_hexapod.evaluation import drop_stats, relative_drop
 from mjx_hexapod.fitness import CAUSES, torso_axes
-from mjx_hexapod.genome import Chromosome
 from mjx_hexapod.metrics import paired_test
 from mjx_hexapod.store import RunStore
 from mjx_hexapod.task import HexapodTask
@@ -74,8 +74,7 @@ def score(run_dir: Path, starts: int, terrains: int, key: int = KEY, backend: st
     best = [res["best_gaits"][group] for group in GROUPS]
     bounds = np.cumsum([0] + [len(g["length"]) for g in best])
     # both groups in one call a terrain: every gait of a call starts from the same starts (common random numbers)
-    gaits = Chromosome(np.concatenate([np.asarray(g["postures"], np.float32) for g in best]),
-                       np.concatenate([np.asarray(g["length"], np.int32) for g in best]))
+    gaits = gaits_from_records(*best)
     per_terrain, quats = [], []  # per terrain: per-rollout Fitness [gaits, rollouts], torso quaternions
     for i, seed in enumerate(seeds):
         task = HexapodTask("rough", seed, cfg, backend=backend)

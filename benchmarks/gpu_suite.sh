@@ -26,7 +26,8 @@
 #   bash benchmarks/gpu_suite.sh xla-flags OUT  # the speed issue's launch latency: rollouts at batches 480, 2,400
 #                                                  and 16,384 under XLA's defaults, with while loops in command
 #                                                  buffers, and with Triton GEMMs, a process each (same
-#                                                  fitness bit for bit, or the variant changes the physics)
+#                                                  fitness bit for bit, or the variant changes the physics);
+#                                                  and at control.ls_iterations 4 instead of 8
 #   bash benchmarks/gpu_suite.sh fidelity-ab OUT  # the fidelity check of one paper-shaped run (1 + 1 generations),
 #                                                  timed with .baseline-eval/ (`git archive 835e174`: before the
 #                                                  packed same-starts look) and with this version, cache off
@@ -172,22 +173,18 @@ xla-flags)
   # nodes: a loop runs on the device without the host deciding each iteration; the default set is FUSION,
   # CUBLAS, CUBLASLT, CUSTOM_CALL, CUDNN, DYNAMIC_SLICE_FUSION); and the Triton GEMM emitter for every
   # product (MJX's docs). A variant must give the same fitness bit for bit (rollout.py's fitness_sha).
+  # And a physics setting beside them (NAME|XLA_FLAGS|rollout.py --set): under vmap MJX's line search (a
+  # scan of lax.cond, made a select) computes all ls_iterations; 4 instead of the defaults' 8 left 319 of
+  # 320 MJX rollouts bit for bit the same on the CPU (docs/performance.md, target 2).
   cmd=FUSION,CUBLAS,CUBLASLT,CUSTOM_CALL,CUDNN,DYNAMIC_SLICE_FUSION
-  variants=("default|" "while|--xla_gpu_enable_command_buffer=$cmd,WHILE,CONDITIONAL"
-            "triton|--xla_gpu_triton_gemm_any=true")
+  variants=("xla_default||" "xla_while|--xla_gpu_enable_command_buffer=$cmd,WHILE,CONDITIONAL|"
+            "xla_triton|--xla_gpu_triton_gemm_any=true|" "ls4||control.ls_iterations=4")
   for v in "${variants[@]}"; do
-    name=${v%%|*}; flags=${v#*|}
+    IFS='|' read -r name flags sets <<< "$v"
     for t in flat rough; do
       XLA_FLAGS="${XLA_FLAGS:-} $flags" python benchmarks/rollout.py --batches 480 2400 16384 --native-batches \
-        --terrains $t --repeats 3 --json "$out/xla_${name}_$t.json" 2>&1 | grep -v "^Failed to import"
+        --terrains $t --repeats 3 ${sets:+--set $sets} --json "$out/${name}_$t.json" 2>&1 | grep -v "^Failed to import"
     done
-  done
-  # and a physics setting beside them: under vmap MJX's line search (a scan of lax.cond, made a select)
-  # computes all ls_iterations; 4 instead of the defaults' 8 left 319 of 320 MJX rollouts bit for bit
-  # the same on the CPU (docs/performance.md, target 2)
-  for t in flat rough; do
-    python benchmarks/rollout.py --batches 480 2400 16384 --native-batches --terrains $t --repeats 3 \
-      --set control.ls_iterations=4 --json "$out/ls4_$t.json" 2>&1 | grep -v "^Failed to import"
   done
   ;;
 fidelity-ab)

@@ -23,8 +23,8 @@ import mjx_hexapod  # noqa: F401  (CPU hang guard before jax)
 import jax
 import numpy as np
 
+from mjx_hexapod.analysis import gaits_from_records
 from mjx_hexapod.config import override
-from mjx_hexapod.genome import Chromosome
 from mjx_hexapod.store import RunStore
 from mjx_hexapod.task import HexapodTask
 
@@ -40,9 +40,7 @@ def main() -> int:
     a = p.parse_args()
     store = RunStore.open(a.run)
     res = json.loads((a.run / "results.json").read_text())
-    best = [res["best_gaits"][g] for g in ("target_transfer", "target_scratch")]
-    gaits = Chromosome(np.concatenate([np.asarray(g["postures"], np.float32) for g in best]),
-                       np.concatenate([np.asarray(g["length"], np.int32) for g in best]))
+    gaits = gaits_from_records(*(res["best_gaits"][g] for g in ("target_transfer", "target_scratch")))
     out, rows = {}, []
     for ls in a.ls:
         cfg = override(store.config, {"control.ls_iterations": ls})

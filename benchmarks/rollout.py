@@ -62,7 +62,8 @@ def bench(backend, terrain_name, batch, config, repeats):
     total = np.asarray(f.total, np.float32)
     # what the rollouts computed, to compare settings that must not change it (XLA flags) bit for bit
     digest = hashlib.sha256(np.ascontiguousarray(total).tobytes()).hexdigest()[:16]
-    return {"fitness_sha": digest, "fitness_mean": float(total.astype(np.float64).mean()), "backend": backend, "terrain": terrain_name, "collision": config.terrain.mjx_collision, "batch": batch,
+    return {"fitness_sha": digest, "fitness_mean": float(total.astype(np.float64).mean()), "backend": backend,
+            "terrain": terrain_name, "collision": config.terrain.mjx_collision, "batch": batch,
             "steps": config.total_steps, "first_call_s": round(first, 2), "median_s": round(med, 4),
             "steps_per_s": (batch - bad) * config.total_steps / med, "failed": bad,
             "solver_iterations": config.control.solver_iterations, "ls_iterations": config.control.ls_iterations,

@@ -18,6 +18,7 @@ from mjx_hexapod import features as feat
 from mjx_hexapod import metrics
 from mjx_hexapod.config import Config
 from mjx_hexapod.fitness import CAUSES
+from mjx_hexapod.genome import Chromosome
 
 
 def per_seed(x, seeds: int, trials: int):
@@ -69,6 +70,13 @@ def gait_record(gaits, ga_fitness, fitness=None) -> dict:
     ga = np.asarray(ga_fitness, float).tolist()
     return {"postures": np.asarray(gaits.postures).tolist(), "length": np.asarray(gaits.length).tolist(),
             "ga_fitness": ga, "fitness": ga if fitness is None else np.asarray(fitness, float).tolist()}
+
+
+def gaits_from_records(*records: dict) -> Chromosome:
+    """The inverse of :func:`gait_record`: the gaits of one or more saved records (``results.json``
+    ``best_gaits``), in order, as one batch."""
+    return Chromosome(np.concatenate([np.asarray(r["postures"], np.float32) for r in records]),
+                      np.concatenate([np.asarray(r["length"], np.int32) for r in records]))
 
 
 def validation_section(val: dict) -> dict:

@@ -77,6 +77,12 @@ def _tr(v):
     return eye.at[..., :3, 3].set(v)
 
 
+# full float32 on every device: JAX's default lets a GPU since Ampere multiply float32 on TF32 tensor cores
+# (a 10-bit mantissa: about 0.1 mm on a 0.2 m foot position), so the foot paths the transfer reads would
+# depend on the card (docs/design.md, "The GPU's matrix products")
+_matmul = functools.partial(jnp.matmul, precision=jax.lax.Precision.HIGHEST)
+
+
 def forward_kinematics(angles, config: Config = DEFAULT):
     """Foot positions in the body frame from joint angles (Eq. 1).
 
@@ -112,11 +118,6 @@ def forward_kinematics(angles, config: Config = DEFAULT):
     u = jnp.array([0.0, 0.0, 0.0, 1.0], dtype)
     return _matmul(t, u)[..., :3]
 
-
-# full float32 on every device: JAX's default lets a GPU since Ampere multiply float32 on TF32 tensor cores
-# (a 10-bit mantissa: about 0.1 mm on a 0.2 m foot position), so the foot paths the transfer reads would
-# depend on the card (docs/design.md, "The GPU's matrix products")
-_matmul = functools.partial(jnp.matmul, precision=jax.lax.Precision.HIGHEST)
 
 
 def inverse_kinematics(feet, config: Config = DEFAULT):

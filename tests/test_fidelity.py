@@ -564,3 +564,17 @@ def test_protocol_benchmark_splits_the_evaluation_and_sums_target_6():
     assert parts == {"validation_s": 5.0, "initial_check_s": 2.0, "fidelity_same_starts_s": 3.0,
                      "fidelity_unseen_terrains_s": 4.25, "unseen_terrains_and_report_s": 6.75}
     assert protocol.evaluation_parts({"report_s": 2.5})["unseen_terrains_and_report_s"] is None
+
+
+def test_gaits_from_records_inverts_gait_record():
+    """``analysis.gaits_from_records`` reads saved best-gait records back as one batch, in order: the gaits
+    ``gait_record`` wrote, postures and lengths exactly, with the dtypes a task takes."""
+    from mjx_hexapod.analysis import gait_record, gaits_from_records
+
+    a = Chromosome(np.arange(2 * 6 * 18, dtype=np.float32).reshape(2, 6, 18) / 100, np.array([3, 6], np.int32))
+    b = Chromosome(-np.ones((1, 6, 18), np.float32), np.array([4], np.int32))
+    recs = [json.loads(json.dumps(gait_record(g, [1.0] * len(g.length)))) for g in (a, b)]  # as results.json
+    got = gaits_from_records(*recs)
+    np.testing.assert_array_equal(got.postures, np.concatenate([a.postures, b.postures]))
+    np.testing.assert_array_equal(got.length, [3, 6, 4])
+    assert got.postures.dtype == np.float32 and got.length.dtype == np.int32
