@@ -27,7 +27,8 @@
 #                                                  and 16,384 under XLA's defaults, with while loops in command
 #                                                  buffers, and with Triton GEMMs, a process each (same
 #                                                  fitness bit for bit, or the variant changes the physics);
-#                                                  and at control.ls_iterations 4 instead of 8
+#                                                  and at control.ls_iterations 4 instead of 8;
+#                                                  TERRAINS=flat or rough for one terrain a call
 #   bash benchmarks/gpu_suite.sh fidelity-ab OUT  # the fidelity check of one paper-shaped run (1 + 1 generations),
 #                                                  timed with .baseline-eval/ (`git archive 835e174`: before the
 #                                                  packed same-starts look) and with this version, cache off
@@ -179,9 +180,10 @@ xla-flags)
   cmd=FUSION,CUBLAS,CUBLASLT,CUSTOM_CALL,CUDNN,DYNAMIC_SLICE_FUSION
   variants=("xla_default||" "xla_while|--xla_gpu_enable_command_buffer=$cmd,WHILE,CONDITIONAL|"
             "xla_triton|--xla_gpu_triton_gemm_any=true|" "ls4||control.ls_iterations=4")
+  # TERRAINS="flat" (or "rough"): one terrain a call; both together compile 24 programs, more than 10 minutes
   for v in "${variants[@]}"; do
     IFS='|' read -r name flags sets <<< "$v"
-    for t in flat rough; do
+    for t in ${TERRAINS:-flat rough}; do
       XLA_FLAGS="${XLA_FLAGS:-} $flags" python benchmarks/rollout.py --batches 480 2400 16384 --native-batches \
         --terrains $t --repeats 3 ${sets:+--set $sets} --json "$out/${name}_$t.json" 2>&1 | grep -v "^Failed to import"
     done
