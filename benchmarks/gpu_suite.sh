@@ -184,7 +184,9 @@ xla-flags)
   for v in "${variants[@]}"; do
     IFS='|' read -r name flags sets <<< "$v"
     for t in ${TERRAINS:-flat rough}; do
-      XLA_FLAGS="${XLA_FLAGS:-} $flags" python benchmarks/rollout.py --batches 480 2400 16384 --native-batches \
+      # an XLA_FLAGS of blanks makes XLA abort (it reads it as a file name): set it only when there are flags
+      xf=$(echo ${XLA_FLAGS:-} $flags); xenv=(-u XLA_FLAGS); [ -n "$xf" ] && xenv=("XLA_FLAGS=$xf")
+      env "${xenv[@]}" python benchmarks/rollout.py --batches 480 2400 16384 --native-batches \
         --terrains $t --repeats 3 ${sets:+--set $sets} --json "$out/${name}_$t.json" 2>&1 | grep -v "^Failed to import"
     done
   done
@@ -227,8 +229,9 @@ compile)
   # target 5: what a repeated run pays for compilation (benchmarks/compile_time.py), the traces kept between
   # processes off (MJX_HEXAPOD_EXPORT=0) and on; paper shapes, 2 + 2 generations, no report simulations.
   # One fresh cache folder: each mode runs once to fill it, then once more (the repeated run).
+  # EXPORTS="1": only the mode that keeps the traces (the one target 5 is measured on), a first run and a repeat
   export MJX_HEXAPOD_CACHE=/tmp/jax-cache-compile
-  for ex in 0 1; do
+  for ex in ${EXPORTS:-0 1}; do
     for rep in first repeat; do
       MJX_HEXAPOD_EXPORT=$ex python benchmarks/compile_time.py --json "$out/compile_export${ex}_$rep.json" -- \
         --preset paper --generations 2 --target-generations 2 --block 2 --backend mjx --experiment.video false \
