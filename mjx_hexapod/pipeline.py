@@ -25,6 +25,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
+import os
 import signal
 import sys
 import threading
@@ -206,6 +207,16 @@ def check_processes(config: Config, backend: str, tasks, shared_scratch: bool = 
                                  f"evenly over {n} processes")
 
 
+def prefetch_wanted(platform: str | None = None) -> bool:
+    """Whether :meth:`Experiment.prefetch` runs: ``MJX_HEXAPOD_PREFETCH`` 1 (on) or 0 (off); unset, on where
+    the device (``platform``, default JAX's) is not the host's CPU."""
+    wanted = os.environ.get("MJX_HEXAPOD_PREFETCH", "")
+    if wanted not in ("", "0", "1"):
+        raise ValueError(f"MJX_HEXAPOD_PREFETCH={wanted!r}: allowed 0 (off), 1 (on), or unset (on where the "
+                         "device is not the CPU)")
+    return wanted == "1" or (wanted == "" and (platform or jax.default_backend()) != "cpu")
+
+
 def chunk_length(block: int) -> int:
     """Generations per compiled chunk: the largest divisor of ``block`` up to 10 (progress every chunk)."""
     return max(d for d in range(1, min(block, 10) + 1) if block % d == 0)
@@ -265,6 +276,7 @@ class Experiment:
         self._tasks: dict = {}
         self._chunks: dict = {}
         self._packed: dict = {}
+        self._made = threading.RLock()  # the three above are made once, also from the prefetch thread
         self._interrupt = False
         self._seconds_per_gen = None
         self.timings: dict = {}
@@ -290,6 +302,7 @@ class Experiment:
             source_from = scratch_from
         backend = resolve_backend(backend)
         check_processes(config, backend, tasks, scratch_from is not None)
+        prefetch_wanted()  # a bad MJX_HEXAPOD_PREFETCH is refused before the folder is made
         # read the donor before the folder is made: a refusal leaves nothing behind; one checkpoint of a
         # scratch donor gives both its source task and its scratch runs
         scratch = None
@@ -355,30 +368,99 @@ class Experiment:
         terrain = "flat" if name == "source" else "rough"
         seed = self.config.experiment.terrain_seed if terrain_seed is None else terrain_seed
         key = (terrain, seed if terrain == "rough" else 0, backend or self.backend, config or self.config)
-        if key not in self._tasks:
-            self._tasks[key] = HexapodTask(terrain, key[1], key[3], key[2])
-        return self._tasks[key]
+        with self._made:
+            if key not in self._tasks:
+                self._tasks[key] = HexapodTask(terrain, key[1], key[3], key[2])
+            return self._tasks[key]
 
     def packed(self, name: str):
         """The task's one compiled evaluation program of shape ``[runs, population]`` (see
         :class:`~mjx_hexapod.evaluation.PackedEvaluator`): initial populations and the report share it."""
-        if name not in self._packed:
-            from mjx_hexapod.evaluation import PackedEvaluator
+        with self._made:
+            if name not in self._packed:
+                from mjx_hexapod.evaluation import PackedEvaluator
 
-            self._packed[name] = PackedEvaluator(n_runs(name, self.config), self.config.mgg.population, self.config)
-        return self._packed[name]
+                self._packed[name] = PackedEvaluator(n_runs(name, self.config), self.config.mgg.population,
+                                                     self.config)
+            return self._packed[name]
 
     def _chunk_fn(self, n: int):
-        if n not in self._chunks:
-            config = self.config
+        with self._made:
+            if n not in self._chunks:
+                config = self.config
 
-            def chunk(state, task, params):
-                return evolution.run_block(state, task.evaluate, params, n, config)
+                def chunk(state, task, params):
+                    return evolution.run_block(state, task.evaluate, params, n, config)
 
-            # kept on disk for the next process (programs.py): the config and n are what it closes over
-            self._chunks[n] = StoredProgram(chunk, "chunk", static=(config, n), donate_argnums=(0,),
-                                            when=lambda state, task, params: task.backend == "mjx")
-        return self._chunks[n]
+                # kept on disk for the next process (programs.py): the config and n are what it closes over
+                self._chunks[n] = StoredProgram(chunk, "chunk", static=(config, n), donate_argnums=(0,),
+                                                when=lambda state, task, params: task.backend == "mjx")
+            return self._chunks[n]
+
+    def prefetch(self) -> threading.Thread | None:
+        """Start reading the stored MJX programs this run will call (programs.py) in a thread, while the run
+        goes on: each remaining task's evaluation program (if its generation 0 is still to come) and its
+        chunk of generations, source first. In a repeated or resumed run each is a read of the compilation
+        cache (on one H100 3.7 s for a paper-shaped chunk, 11 s for the four, docs/performance.md), which
+        would otherwise stand in the run's way at the program's first call; a first run has nothing stored,
+        and the thread ends at once. The numbers do not change: the call runs the program it would have
+        compiled. Off for native and sharded runs (nothing stored), several processes and no compilation
+        cache. On by default where the device is not the host's CPU: there the reads overlap the device's
+        work, while on a CPU they take the cores the simulation runs on (measured on a 2-core CPU: no gain,
+        docs/performance.md); ``MJX_HEXAPOD_PREFETCH=1`` or ``0`` sets it. Returns the thread, or None."""
+        from mjx_hexapod import programs
+
+        if not prefetch_wanted() or self.backend != "mjx" or programs.folder() is None or jax.process_count() > 1:
+            return None
+        names = [t for t in self.tasks if parallel.runs_mesh(self._runs(t)) is None and (
+            self.states[t] is None or int(parallel.to_host(self.states[t].generation).max()) < self.generations[t])]
+        if not names:
+            return None
+        self.prefetched = []
+
+        def work():
+            for name in names:
+                for what, call in self._prefetch_calls(name):
+                    try:
+                        if call():
+                            self.prefetched.append(f"{name} {what}")
+                    except Exception as err:  # the run's own call compiles what this did not
+                        self.log(f"note: prefetch of the {name} task's {what} program failed ({err!r:.200}); "
+                                 "the run compiles it when it needs it")
+
+        thread = threading.Thread(target=work, name="mjx_hexapod prefetch", daemon=True)
+        thread.start()
+        return thread
+
+    def _prefetch_calls(self, name: str) -> list:
+        """``(what, call)`` pairs: the prefetches of task ``name``'s programs, arguments placed as the run's
+        calls place theirs (fresh populations and keys uncommitted, the state committed to one device)."""
+        from mjx_hexapod.evaluation import _tables
+
+        cfg = self.config
+        f32 = jnp.float32
+        calls = []
+        if self.states[name] is None:  # the initial evaluation is still to come
+            rows, pop_n = n_runs(name, cfg), cfg.mgg.population
+
+            def evaluation():
+                task = self.task(name)
+                pop = Chromosome(jax.ShapeDtypeStruct((rows, pop_n, cfg.mgg.padded_postures, 18), f32),
+                                 jax.ShapeDtypeStruct((rows, pop_n), jnp.int32))
+                keys = jax.eval_shape(lambda: jax.random.split(jax.random.key(0), rows))
+                return self.packed(name).evaluate_runs.prefetch(task, _tables(task, rows), pop, keys,
+                                                                jax.ShapeDtypeStruct((), f32))
+            calls.append(("evaluation", evaluation))
+
+        def chunk():
+            one = jax.sharding.SingleDeviceSharding(jax.local_devices()[0])
+            state = jax.tree.map(lambda a: jax.ShapeDtypeStruct(a.shape, a.dtype, weak_type=a.weak_type,
+                                                                sharding=one),
+                                 state_template(name, cfg, self._runs(name)))
+            params = evolution.make_strategy(cfg).default_params
+            return self._chunk_fn(chunk_length(cfg.experiment.block)).prefetch(state, self.task(name), params)
+        calls.append(("chunk", chunk))
+        return calls
 
     # -------------------------------------------------------- checkpoints
     def _step(self) -> int:
@@ -627,6 +709,7 @@ class Experiment:
         total = sum(self.generations[t] for t in self.tasks)
         bar = _Progress(total, self.progress, self.config)
         t_all = time.time()
+        prefetch = self.prefetch()
         try:
             bar.update("source", "flat", int(np.asarray(self.states["source"].generation).max())
                        if self.states["source"] is not None else 0, float("nan"), float("nan"), 0.0, 0.0)
@@ -643,6 +726,9 @@ class Experiment:
             bar.close()
             if old is not None:
                 signal.signal(signal.SIGINT, old)
+            if prefetch is not None:  # done long before, unless the run stopped early: no thread outlives it
+                prefetch.join()
+                self.timings["prefetched"] = list(self.prefetched)
         if not self.primary:  # the checkpoints and the report are process 0's
             self.store.close()
             parallel.wait_for_all("mjx_hexapod report")

@@ -15,6 +15,10 @@ dtype and weak type, the platform and device kind, the versions of jax, jaxlib, 
 and a hash of this package's source files. A change to any of them is a new key, so a stale program is
 never run; old files are only disk space.
 
+:meth:`StoredProgram.prefetch` reads and compiles a stored program ahead of its first call, from the
+arguments' shapes, so that a thread can do it while the run does other work
+(:meth:`mjx_hexapod.pipeline.Experiment.prefetch`).
+
 Off (plain ``jax.jit``) where a program cannot be exported or should not be: programs with host
 callbacks (the native backend), arguments spread over several devices, no compilation cache folder,
 or ``MJX_HEXAPOD_EXPORT=0``. A program that fails to export (a callback, or a custom call
@@ -30,6 +34,7 @@ import hashlib
 import io
 import os
 import pickle
+import threading
 from pathlib import Path
 
 import jax
@@ -84,8 +89,22 @@ def value_bytes(obj) -> bytes:
     return buf.getvalue()
 
 
+def _aval(x):
+    """Shape, dtype and weak type of an array or a ``jax.ShapeDtypeStruct``."""
+    return jax.typeof(x) if hasattr(jax, "typeof") else jax.core.get_aval(x)
+
+
+def _call_spec(x):
+    """``jax.ShapeDtypeStruct`` of a call's leaf, placed as the leaf is: committed arrays with their sharding."""
+    if isinstance(x, jax.ShapeDtypeStruct):
+        return x
+    a = _aval(x)
+    committed = getattr(x, "committed", False)
+    return jax.ShapeDtypeStruct(a.shape, a.dtype, weak_type=a.weak_type, sharding=x.sharding if committed else None)
+
+
 def _leaf_spec(x) -> tuple:
-    aval = jax.typeof(x) if hasattr(jax, "typeof") else jax.core.get_aval(x)
+    aval = _aval(x)
     return tuple(aval.shape), str(aval.dtype), bool(getattr(aval, "weak_type", False))
 
 
@@ -127,7 +146,9 @@ class StoredProgram:
         self._static_bytes = value_bytes(static)
         self._calls: dict = {}  # key -> (jitted call of the exported program, output tree structure)
         self._off: set = set()  # keys that cannot be exported
-        self.stats = {"exported": 0, "loaded": 0, "jitted": 0}
+        self._locks: dict = {}  # key -> lock held while one thread reads, stores or prefetches that program
+        self._locks_lock = threading.Lock()
+        self.stats = {"exported": 0, "loaded": 0, "jitted": 0, "prefetched": 0}
 
     def _cache_size(self) -> int:
         """Compiled executables behind this program (``jax.jit``'s count, over every path)."""
@@ -163,15 +184,56 @@ class StoredProgram:
         except (pickle.PicklingError, TypeError, AttributeError, ValueError):  # static data not picklable
             # (ValueError: a cycle, which pickling without the memo cannot write)
             return None
-        if key not in self._calls and key not in self._off:
-            path = where / f"{key}.pkl"
-            if path.with_suffix(".unexportable").exists():
-                self._off.add(key)  # an earlier process found it cannot be exported: do not trace it twice again
-            else:
-                entry = self._load(path, treedef) or self._export(path, treedef, leaves, key)
-                if entry is not None:
-                    self._calls[key] = entry
-        return self._calls.get(key)
+        with self._lock(key):  # a prefetch of this program (below) finishes first: one read, one compilation
+            if key not in self._calls and key not in self._off:
+                path = where / f"{key}.pkl"
+                if path.with_suffix(".unexportable").exists():
+                    self._off.add(key)  # an earlier process found it cannot be exported: do not trace it twice
+                else:
+                    entry = self._load(path, treedef) or self._export(path, treedef, leaves, key)
+                    if entry is not None:
+                        self._calls[key] = entry
+            return self._calls.get(key)
+
+    def _lock(self, key: str) -> threading.Lock:
+        with self._locks_lock:
+            return self._locks.setdefault(key, threading.Lock())
+
+    def prefetch(self, *args) -> bool:
+        """Read the stored program for arguments shaped like ``args`` (arrays, or ``jax.ShapeDtypeStruct``
+        leaves where the arrays do not exist yet) and compile it, which in a repeated run is a read of the
+        compilation cache, so that the first call with such arguments finds it compiled and runs at once.
+
+        For a thread started before the run needs its programs (:meth:`mjx_hexapod.pipeline.Experiment.execute`):
+        the reads then overlap the run's own work instead of standing before it. Returns whether it compiled
+        a stored program; one never stored (a first run's) is left to the call, which traces and stores it,
+        and so is anything the call would not store (``when``, several devices, no cache folder).
+
+        JAX compiles a program once per placement of its arguments: a committed array (``jax.device_put``, a
+        previous program's output) is another call than an uncommitted one of the same shape. So each leaf
+        here must be placed as the call's will be: an array as it is, a ``jax.ShapeDtypeStruct`` with a
+        ``sharding`` for a committed argument and without for an uncommitted one (a fresh ``jnp`` result).
+        A leaf placed otherwise costs only this prefetch: the call then compiles (reads) its own."""
+        leaves, treedef = jax.tree.flatten(args)
+        where = folder()
+        if where is None or (self.when is not None and not self.when(*args)) or not _one_device(leaves):
+            return False
+        try:
+            key = self.key(treedef, leaves)
+        except (pickle.PicklingError, TypeError, AttributeError, ValueError):
+            return False
+        with self._lock(key):
+            if key in self._off:
+                return False
+            if key not in self._calls:
+                entry = self._load(where / f"{key}.pkl", treedef)
+                if entry is None:
+                    return False
+                self._calls[key] = entry
+            call, _ = self._calls[key]
+            call.lower(*map(_call_spec, leaves)).compile()
+            self.stats["prefetched"] += 1
+        return True
 
     def _donated_leaves(self, treedef) -> tuple:
         """Leaf indices of the donated arguments (the flattened arguments are one tuple)."""

@@ -194,8 +194,25 @@ doubled = np.asarray(callback(jnp.arange(3.0))).tolist()
 result = dict(got=got.tolist(), other=other.tolist(), traced=n_traced, stats=prog.stats, native=native.stats,
               callback=callback.stats, doubled=doubled, host_traces=len(host_traces),
               files=sorted(os.listdir(programs.folder())))
+# prefetch: arguments given as shapes (the population and key not yet made), in another thread
+specs = jax.tree.map(lambda a: jax.ShapeDtypeStruct(a.shape, a.dtype, weak_type=jax.typeof(a).weak_type), (pop, key))
+xla = []  # XLA compilations and cache reads in this thread (the listener runs in the thread of the event)
+import threading
+main = threading.get_ident()
+jax.monitoring.register_event_duration_secs_listener(
+    lambda e, s, **kw: xla.append(e) if e.startswith(("/jax/core/compile/backend", "/jax/compilation_cache/cache_r"))
+    and threading.get_ident() == main else None)
+early = StoredProgram(evaluate, "test_evaluate", static=cfg, when=mjx_only)
+box = {}
+thread = threading.Thread(target=lambda: box.update(ok=early.prefetch(rough(0), *specs)))
+thread.start(); thread.join()
+del xla[:]
+result["prefetch"] = dict(ok=box["ok"], got=np.asarray(early(rough(0), pop, key)).tolist(), stats=early.stats,
+                          xla_in_call=len(xla))
 if first_process:  # the reference: plain jax.jit
     result["ref"] = np.asarray(jax.jit(evaluate)(rough(0), pop, key)).tolist()
+    unstored = StoredProgram(evaluate, "test_never_stored", static=cfg, when=mjx_only)
+    result["unstored"] = dict(ok=unstored.prefetch(rough(0), *specs), stats=unstored.stats)
 else:
     # MJX_HEXAPOD_EXPORT=0 (read at each call) turns the store off: plain jax.jit, nothing written
     os.environ["MJX_HEXAPOD_EXPORT"] = "0"
@@ -228,23 +245,32 @@ def test_stored_programs_are_kept_between_processes_and_give_the_jitted_results(
         return json.loads(p.stdout.split("RESULT ", 1)[1])
 
     first, second = result("first"), result("second")
-    assert first["stats"] == {"exported": 1, "loaded": 0, "jitted": 0}, first["stats"]
-    assert second["stats"] == {"exported": 0, "loaded": 1, "jitted": 0} and second["traced"] == 0, second
+    assert first["stats"] == {"exported": 1, "loaded": 0, "jitted": 0, "prefetched": 0}, first["stats"]
+    assert second["stats"] == {"exported": 0, "loaded": 1, "jitted": 0, "prefetched": 0} and second["traced"] == 0
+    # a prefetch in another thread reads and compiles the stored program: the call then compiles and reads nothing
+    for r in (first, second):
+        pre = r["prefetch"]
+        assert pre["ok"] and pre["stats"] == {"exported": 0, "loaded": 1, "jitted": 0, "prefetched": 1}, pre
+        assert pre["xla_in_call"] == 0 and pre["got"] == first["got"], pre
+    # a program never stored is left to its call (which traces and stores it)
+    assert first["unstored"] == {"ok": False, "stats": {"exported": 0, "loaded": 0, "jitted": 0, "prefetched": 0}}
     programs = [f for f in first["files"] if f.endswith(".pkl")]
     assert first["traced"] == 1 and len(programs) == 1 and second["files"] == first["files"]
     assert len(first["files"]) == 2 and any(f.endswith(".unexportable") for f in first["files"])
     assert first["host_traces"] == 2 and second["host_traces"] == 1  # tried once, by the first process only
     for r in (first, second):
-        assert r["callback"] == {"exported": 0, "loaded": 0, "jitted": 1} and r["doubled"] == [0.0, 2.0, 4.0]
-        assert r["native"] == {"exported": 0, "loaded": 0, "jitted": 1}
+        assert r["callback"] == {"exported": 0, "loaded": 0, "jitted": 1, "prefetched": 0}
+        assert r["doubled"] == [0.0, 2.0, 4.0]
+        assert r["native"] == {"exported": 0, "loaded": 0, "jitted": 1, "prefetched": 0}
         assert r["other"] != r["got"]  # the other terrain was simulated, not the first one again
     assert first["got"] == first["ref"]
     assert second["got"] == first["got"] and second["other"] == first["other"]
     off = second["off"]
-    assert off["stats"] == {"exported": 0, "loaded": 0, "jitted": 1} and off["folder"] is None
+    assert off["stats"] == {"exported": 0, "loaded": 0, "jitted": 1, "prefetched": 0} and off["folder"] is None
     assert off["got"] == first["ref"]
     again = second["again"]
-    assert again["stats"] == {"exported": 1, "loaded": 0, "jitted": 0} and again["got"] == first["got"]
+    assert again["stats"] == {"exported": 1, "loaded": 0, "jitted": 0, "prefetched": 0}
+    assert again["got"] == first["got"]
     assert again["files"] == first["files"]  # the corrupt file was overwritten, nothing else added
 
 
@@ -312,7 +338,7 @@ def test_runs_over_two_processes_equal_one_process():
         assert rc == 0 and f"PROCESSES OK {k}" in out, f"process {k}: {err[-3000:]}"
 
 
-@pytest.mark.slow  # two MJX runs at the smoke preset under the suite's XLA flags: about 10 minutes on 2 cores
+@pytest.mark.slow  # three MJX runs at the smoke preset under the suite's XLA flags: about 8-12 minutes on 2 cores
 @pytest.mark.timeout(1500)
 def test_a_resumed_run_reads_the_programs_the_first_run_stored(tmp_path):
     """End to end on MJX: a run's resumed evaluation (``results.json`` moved away, ``--resume``) finds every
@@ -338,6 +364,15 @@ def test_a_resumed_run_reads_the_programs_the_first_run_stored(tmp_path):
     assert sorted(p.name for p in (cache / "exported").iterdir()) == stored  # nothing traced and stored anew
     again = json.loads((out / "results.json").read_text())
     assert {k for k in first if first[k] != again.get(k)} <= {"timings", "chunks"}
+    # a repeated run with the prefetch on (the default on a GPU only) reads all four programs in its thread,
+    # stores nothing and reports the same
+    env["MJX_HEXAPOD_PREFETCH"] = "1"
+    run("--preset", "smoke", "--backend", "mjx", "--experiment.video", "false", "--out", str(tmp_path / "repeat"))
+    repeat = json.loads((tmp_path / "repeat" / "results.json").read_text())
+    assert sorted(repeat["timings"]["prefetched"]) == ["source chunk", "source evaluation", "target chunk",
+                                                         "target evaluation"], repeat["timings"]
+    assert sorted(p.name for p in (cache / "exported").iterdir()) == stored
+    assert {k for k in first if first[k] != repeat.get(k)} <= {"timings", "chunks"}
 
 
 PROGRAM_TIMES = """
@@ -370,3 +405,21 @@ def test_compile_time_names_each_program_and_whether_it_was_read_from_the_cache(
     (first,), (second,) = rows
     assert first["read_s"] is None and first["seconds"] > 0
     assert second["read_s"] is not None and 0 <= second["read_s"] <= second["seconds"]
+
+
+def test_the_prefetch_is_on_where_the_device_is_not_the_cpu_and_a_bad_setting_is_refused(monkeypatch, tmp_path):
+    """``MJX_HEXAPOD_PREFETCH``: unset, on for a GPU and off on the CPU (measured: no gain there,
+    docs/performance.md); 1 and 0 force it; anything else is refused by name, before a run folder is made."""
+    import mjx_hexapod as mh
+    from mjx_hexapod.pipeline import Experiment, prefetch_wanted
+
+    monkeypatch.delenv("MJX_HEXAPOD_PREFETCH", raising=False)
+    assert prefetch_wanted("gpu") and not prefetch_wanted("cpu")
+    monkeypatch.setenv("MJX_HEXAPOD_PREFETCH", "1")
+    assert prefetch_wanted("cpu")
+    monkeypatch.setenv("MJX_HEXAPOD_PREFETCH", "0")
+    assert not prefetch_wanted("gpu")
+    monkeypatch.setenv("MJX_HEXAPOD_PREFETCH", "yes")
+    with pytest.raises(ValueError, match="MJX_HEXAPOD_PREFETCH='yes'.*allowed 0"):
+        Experiment.create(tmp_path / "run", mh.DEFAULT, backend="native")
+    assert not (tmp_path / "run").exists()
