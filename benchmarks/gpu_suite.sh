@@ -31,6 +31,9 @@
 #                                                  fitness bit for bit, or the variant changes the physics);
 #                                                  and at control.ls_iterations 4 instead of 8;
 #                                                  TERRAINS=flat or rough for one terrain a call
+#   bash benchmarks/gpu_suite.sh line-search OUT  # the fidelity issue's line-search cap on MJX: the validated gaits
+#                                                  of iter4_torque1.0 and samples2 at 8 and 4 iterations, against
+#                                                  their native fall_rate64.json
 #   bash benchmarks/gpu_suite.sh fidelity-ab OUT  # the fidelity check of one paper-shaped run (1 + 1 generations),
 #                                                  timed with .baseline-eval/ (`git archive 835e174`: before the
 #                                                  packed same-starts look) and with this version, cache off
@@ -55,7 +58,7 @@
 # for Python 3.12, downloaded with `pip download --no-deps`).
 # Every step prints as it goes and writes JSON under OUT; nvidia-smi samples the GPU every 0.5 s.
 set -uo pipefail
-mode=${1:?mode: bench | paper | study | compile | baselines | fidelity-ab | report-ab | physics | precision | xla-flags}
+mode=${1:?mode: bench | paper | study | compile | baselines | fidelity-ab | report-ab | physics | precision | xla-flags | line-search}
 out=${2:?output folder}
 mkdir -p "$out"
 python -m pip install -q --no-index --no-deps .wheels/*.whl 2>&1 | tail -1
@@ -75,6 +78,13 @@ if [ -n "${CACHE_TGZ:-}" ]; then
 fi
 nvidia-smi --query-gpu=name,memory.total,driver_version --format=csv,noheader
 python -c "import jax, mujoco; print('jax', jax.__version__, 'mujoco', mujoco.__version__, jax.devices())"
+# a study condition's finished run, unpacked from the kept study under /tmp/precision (not runs/: a
+# runs/gpu-study-full of a few conditions would stop `study` mode from unpacking the whole study on a warm machine)
+unpack_condition() {
+  mkdir -p /tmp/precision
+  [ -d "/tmp/precision/gpu-study-full/$1" ] || tar xzf docs/data/gpu-study-full-run.tgz -C /tmp/precision \
+    --exclude='*/checkpoints/*' "gpu-study-full/$1"
+}
 case $mode in
 bench)
   python benchmarks/rollout.py --batches 16384 32768 --native-batches 1024 --terrains flat --repeats 3 --json "$out/new_flat.json"
@@ -148,12 +158,9 @@ precision)
   # `default`, and `iter4_torque1.0` = the defaults) simulated on MJX with JAX's default precision (TF32
   # tensor cores on this card) and with full float32, from the starts their native fall_rate64.json used
   # (docs/data/gpu-study-full/COND/); then the rollout speed at both
-  # (unpacked under /tmp, not runs/: a runs/gpu-study-full of two conditions would stop `study` mode from
-  # unpacking the whole study on this warm machine, and the study would start its condition anew)
-  mkdir -p /tmp/precision
+  # (unpacked under /tmp by unpack_condition, above)
   for c in default iter4_torque1.0; do
-    [ -d "/tmp/precision/gpu-study-full/$c" ] || tar xzf docs/data/gpu-study-full-run.tgz -C /tmp/precision \
-      --exclude='*/checkpoints/*' "gpu-study-full/$c" || exit 1
+    unpack_condition "$c" || exit 1
     for p in default float32; do
       t=$SECONDS
       python benchmarks/fall_rate.py "/tmp/precision/gpu-study-full/$c" --backend mjx --starts 64 --terrains 2 \
@@ -190,6 +197,23 @@ xla-flags)
       xf=$(echo ${XLA_FLAGS:-} $flags); xenv=(-u XLA_FLAGS); [ -n "$xf" ] && xenv=("XLA_FLAGS=$xf")
       env "${xenv[@]}" python benchmarks/rollout.py --batches 480 2400 16384 --native-batches \
         --terrains $t --repeats 3 ${sets:+--set $sets} --json "$out/${name}_$t.json" 2>&1 | grep -v "^Failed to import"
+    done
+  done
+  ;;
+line-search)
+  # the fidelity issue's line-search cap on the GPU's MJX (docs/design.md, "Four line-search iterations"): the
+  # validated final gaits of iter4_torque1.0 and samples2 (the defaults' physics) on MJX at their 8 line-search
+  # iterations and at 4, from the starts of their native fall_rate64.json (samples2 scored with E = 4 as there);
+  # compare: python benchmarks/fall_rate.py docs/data/gpu-study-full/COND/fall_rate64.json OUT/fall_rate64_COND_mjx_ls{8,4}.json
+  for c in iter4_torque1.0 samples2; do
+    unpack_condition "$c" || exit 1
+    extra=""; [ "$c" = samples2 ] && extra=", \"fitness.samples\": 4"
+    for ls in 8 4; do
+      t=$SECONDS
+      python benchmarks/fall_rate.py "/tmp/precision/gpu-study-full/$c" --backend mjx --starts 64 --terrains 2 \
+        --physics "{\"control.ls_iterations\": $ls$extra}" --json "$out/fall_rate64_${c}_mjx_ls$ls.json" \
+        > "$out/fall_rate64_${c}_mjx_ls$ls.log" 2>&1
+      echo "$c ls $ls: exit $? $((SECONDS - t)) s"; tail -4 "$out/fall_rate64_${c}_mjx_ls$ls.log"
     done
   done
   ;;
