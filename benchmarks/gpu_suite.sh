@@ -30,7 +30,9 @@
 #                                                  buffers, and with Triton GEMMs, a process each (same
 #                                                  fitness bit for bit, or the variant changes the physics);
 #                                                  and at control.ls_iterations 4 instead of 8;
-#                                                  TERRAINS=flat or rough for one terrain a call
+#                                                  TERRAINS=flat or rough for one terrain a call; VARIANTS
+#                                                  picks variants (xla_default_again, xla_determ,
+#                                                  xla_determ_again: is a process's MJX repeatable)
 #   bash benchmarks/gpu_suite.sh line-search OUT  # the fidelity issue's line-search cap on MJX: the validated gaits
 #                                                  of iter4_torque1.0 and samples2 at 8 and 4 iterations, against
 #                                                  their native fall_rate64.json
@@ -187,10 +189,19 @@ xla-flags)
   # scan of lax.cond, made a select) computes all ls_iterations; 4 instead of the defaults' 8 left 319 of
   # 320 MJX rollouts bit for bit the same on the CPU (docs/performance.md, target 2).
   cmd=FUSION,CUBLAS,CUBLASLT,CUSTOM_CALL,CUDNN,DYNAMIC_SLICE_FUSION
+  # Also known, run when VARIANTS names them: the same process twice (xla_default_again: MJX on an H100 gave
+  # other digests from one process to the next, 2026-12-23), and XLA's deterministic ops (no atomics in
+  # reductions) twice, to see whether they make a process's numbers repeatable and what they cost.
   variants=("xla_default||" "xla_while|--xla_gpu_enable_command_buffer=$cmd,WHILE,CONDITIONAL|"
-            "xla_triton|--xla_gpu_triton_gemm_any=true|" "ls4||control.ls_iterations=4")
+            "xla_triton|--xla_gpu_triton_gemm_any=true|" "ls4||control.ls_iterations=4"
+            "xla_default_again||" "xla_determ|--xla_gpu_deterministic_ops=true|"
+            "xla_determ_again|--xla_gpu_deterministic_ops=true|")
+  # VARIANTS="NAME ...": those variants, in that order (default: the first four)
   # TERRAINS="flat" (or "rough"): one terrain a call; both together compile 24 programs, more than 10 minutes
-  for v in "${variants[@]}"; do
+  chosen=(${VARIANTS:-xla_default xla_while xla_triton ls4})
+  for name in "${chosen[@]}"; do
+    v=""; for w in "${variants[@]}"; do [ "${w%%|*}" = "$name" ] && v=$w; done
+    [ -n "$v" ] || { echo "xla-flags: no variant $name (known: ${variants[*]%%|*})"; exit 2; }
     IFS='|' read -r name flags sets <<< "$v"
     for t in ${TERRAINS:-flat rough}; do
       # an XLA_FLAGS of blanks makes XLA abort (it reads it as a file name): set it only when there are flags
