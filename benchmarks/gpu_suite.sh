@@ -11,8 +11,8 @@
 #   bash benchmarks/gpu_suite.sh baselines OUT [ARGS...]     # experiments/baselines.py --preset study ARGS
 #   bash benchmarks/gpu_suite.sh compile OUT [ARGS...]  # target 5: compilation paid by a first and a repeated
 #                                                  paper-shaped run, kept traces off and on (compile_time.py),
-#                                                  and with traces kept a repeat with the prefetch thread off;
-#                                                  EXPORTS=1: the traces-kept runs only
+#                                                  and with traces kept a repeat and a first run with the
+#                                                  prefetch threads on; EXPORTS=1: the traces-kept runs only
 #   bash benchmarks/gpu_suite.sh physics OUT old|new [ARGS...]  # the fidelity issue's cost of the defaults'
 #                                                  physics: rollout throughput and the paper-shaped run
 #                                                  (protocol.py --generations 10 --target-generations 10
@@ -268,12 +268,14 @@ compile)
   # One fresh cache folder: each mode runs once to fill it, then once more (the repeated run).
   # EXPORTS="1": only the mode that keeps the traces (the one target 5 is measured on), a first run and a repeat
   export MJX_HEXAPOD_CACHE=/tmp/jax-cache-compile
-  # With traces kept, a third run repeats with the prefetch thread off (Experiment.prefetch; on by default on a
-  # GPU): the stages' times in each run's results.json (kept as *_results.json) show what the run waited for.
+  # With traces kept, two more runs with the prefetch threads on (Experiment.prefetch, MJX_HEXAPOD_PREFETCH=1): a
+  # repeat, and a first run into a fresh cache folder of its own; the stages' times in each run's results.json
+  # (kept as *_results.json) show what the run waited for.
   for ex in ${EXPORTS:-0 1}; do
-    reps="first repeat"; [ "$ex" = 1 ] && reps="first repeat repeat_noprefetch"
+    reps="first repeat"; [ "$ex" = 1 ] && reps="first repeat repeat_prefetch first_prefetch"
     for rep in $reps; do
-      pf=1; [ "$rep" = repeat_noprefetch ] && pf=0
+      pf=0; [ "${rep#*_}" = prefetch ] && pf=1
+      [ "$rep" = first_prefetch ] && export MJX_HEXAPOD_CACHE=/tmp/jax-cache-compile-prefetch
       MJX_HEXAPOD_EXPORT=$ex MJX_HEXAPOD_PREFETCH=$pf python benchmarks/compile_time.py \
         --json "$out/compile_export${ex}_$rep.json" -- \
         --preset paper --generations 2 --target-generations 2 --block 2 --backend mjx --experiment.video false \

@@ -207,14 +207,13 @@ def check_processes(config: Config, backend: str, tasks, shared_scratch: bool = 
                                  f"evenly over {n} processes")
 
 
-def prefetch_wanted(platform: str | None = None) -> bool:
-    """Whether :meth:`Experiment.prefetch` runs: ``MJX_HEXAPOD_PREFETCH`` 1 (on) or 0 (off); unset, on where
-    the device (``platform``, default JAX's) is not the host's CPU."""
+def prefetch_wanted() -> bool:
+    """Whether :meth:`Experiment.prefetch` runs: ``MJX_HEXAPOD_PREFETCH=1``; unset or 0, off (on a 2-core CPU
+    it made a first run slower and a repeated one no faster; on a GPU not yet measured, docs/performance.md)."""
     wanted = os.environ.get("MJX_HEXAPOD_PREFETCH", "")
     if wanted not in ("", "0", "1"):
-        raise ValueError(f"MJX_HEXAPOD_PREFETCH={wanted!r}: allowed 0 (off), 1 (on), or unset (on where the "
-                         "device is not the CPU)")
-    return wanted == "1" or (wanted == "" and (platform or jax.default_backend()) != "cpu")
+        raise ValueError(f"MJX_HEXAPOD_PREFETCH={wanted!r}: allowed 1 (on), 0 or unset (off)")
+    return wanted == "1"
 
 
 def chunk_length(block: int) -> int:
@@ -397,40 +396,38 @@ class Experiment:
                                                 when=lambda state, task, params: task.backend == "mjx")
             return self._chunks[n]
 
-    def prefetch(self) -> threading.Thread | None:
-        """Start reading the stored MJX programs this run will call (programs.py) in a thread, while the run
-        goes on: each remaining task's evaluation program (if its generation 0 is still to come) and its
-        chunk of generations, source first. In a repeated or resumed run each is a read of the compilation
-        cache (on one H100 3.7 s for a paper-shaped chunk, 11 s for the four, docs/performance.md), which
-        would otherwise stand in the run's way at the program's first call; a first run has nothing stored,
-        and the thread ends at once. The numbers do not change: the call runs the program it would have
-        compiled. Off for native and sharded runs (nothing stored), several processes and no compilation
-        cache. On by default where the device is not the host's CPU: there the reads overlap the device's
-        work, while on a CPU they take the cores the simulation runs on (measured on a 2-core CPU: no gain,
-        docs/performance.md); ``MJX_HEXAPOD_PREFETCH=1`` or ``0`` sets it. Returns the thread, or None."""
-        from mjx_hexapod import programs
-
-        if not prefetch_wanted() or self.backend != "mjx" or programs.folder() is None or jax.process_count() > 1:
-            return None
+    def prefetch(self) -> list:
+        """Start making the MJX programs this run will call ready (``StoredProgram.prefetch``), a thread
+        each, while the run goes on: each remaining task's evaluation program (if its generation 0 is still
+        to come) and its chunk of generations. In a first run each thread traces, stores and compiles its
+        program (on one H100 13-27 s of XLA compilation each for the paper's shapes), in a repeated or
+        resumed one it reads it back (1.9-3.7 s each, docs/performance.md); either would otherwise stand in
+        the run's way at the program's first call, one after the other. The numbers do not change: the call
+        runs the program it would have compiled. Off for native and sharded runs and several processes, and
+        off unless ``MJX_HEXAPOD_PREFETCH=1``: on a 2-core CPU the threads take the cores the simulation and
+        each other's compilations run on (a first smoke run 311 s against 250 s, a repeated one no faster);
+        on a GPU, where the host's cores are free while the device works, the gain is predicted, not
+        measured (docs/performance.md). Returns the threads (to join), none where it is off."""
+        if not prefetch_wanted() or self.backend != "mjx" or jax.process_count() > 1:
+            return []
         names = [t for t in self.tasks if parallel.runs_mesh(self._runs(t)) is None and (
             self.states[t] is None or int(parallel.to_host(self.states[t].generation).max()) < self.generations[t])]
-        if not names:
-            return None
         self.prefetched = []
 
-        def work():
-            for name in names:
-                for what, call in self._prefetch_calls(name):
-                    try:
-                        if call():
-                            self.prefetched.append(f"{name} {what}")
-                    except Exception as err:  # the run's own call compiles what this did not
-                        self.log(f"note: prefetch of the {name} task's {what} program failed ({err!r:.200}); "
-                                 "the run compiles it when it needs it")
+        def work(name, what, call):
+            try:
+                if call():
+                    self.prefetched.append(f"{name} {what}")
+            except Exception as err:  # the run's own call compiles what this did not
+                self.log(f"note: prefetch of the {name} task's {what} program failed ({err!r:.200}); "
+                         "the run compiles it when it needs it")
 
-        thread = threading.Thread(target=work, name="mjx_hexapod prefetch", daemon=True)
-        thread.start()
-        return thread
+        threads = [threading.Thread(target=work, args=(name, what, call), name=f"mjx_hexapod prefetch {name} {what}",
+                                    daemon=True)
+                   for name in names for what, call in self._prefetch_calls(name)]
+        for thread in threads:
+            thread.start()
+        return threads
 
     def _prefetch_calls(self, name: str) -> list:
         """``(what, call)`` pairs: the prefetches of task ``name``'s programs, arguments placed as the run's
@@ -709,7 +706,7 @@ class Experiment:
         total = sum(self.generations[t] for t in self.tasks)
         bar = _Progress(total, self.progress, self.config)
         t_all = time.time()
-        prefetch = self.prefetch()
+        prefetching = self.prefetch()
         try:
             bar.update("source", "flat", int(np.asarray(self.states["source"].generation).max())
                        if self.states["source"] is not None else 0, float("nan"), float("nan"), 0.0, 0.0)
@@ -726,9 +723,10 @@ class Experiment:
             bar.close()
             if old is not None:
                 signal.signal(signal.SIGINT, old)
-            if prefetch is not None:  # done long before, unless the run stopped early: no thread outlives it
-                prefetch.join()
-                self.timings["prefetched"] = list(self.prefetched)
+            for thread in prefetching:  # done long before, unless the run stopped early: none outlives it
+                thread.join()
+            if prefetching:
+                self.timings["prefetched"] = sorted(self.prefetched)
         if not self.primary:  # the checkpoints and the report are process 0's
             self.store.close()
             parallel.wait_for_all("mjx_hexapod report")

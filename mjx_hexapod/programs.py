@@ -15,8 +15,8 @@ dtype and weak type, the platform and device kind, the versions of jax, jaxlib, 
 and a hash of this package's source files. A change to any of them is a new key, so a stale program is
 never run; old files are only disk space.
 
-:meth:`StoredProgram.prefetch` reads and compiles a stored program ahead of its first call, from the
-arguments' shapes, so that a thread can do it while the run does other work
+:meth:`StoredProgram.prefetch` makes a program ready ahead of its first call, from the arguments' shapes
+(read, or traced and stored, and compiled), so that threads can do it while the run does other work
 (:meth:`mjx_hexapod.pipeline.Experiment.prefetch`).
 
 Off (plain ``jax.jit``) where a program cannot be exported or should not be: programs with host
@@ -200,38 +200,51 @@ class StoredProgram:
             return self._locks.setdefault(key, threading.Lock())
 
     def prefetch(self, *args) -> bool:
-        """Read the stored program for arguments shaped like ``args`` (arrays, or ``jax.ShapeDtypeStruct``
-        leaves where the arrays do not exist yet) and compile it, which in a repeated run is a read of the
-        compilation cache, so that the first call with such arguments finds it compiled and runs at once.
+        """Make the program for arguments shaped like ``args`` (arrays, or ``jax.ShapeDtypeStruct`` leaves
+        where the arrays do not exist yet) ready before its first call: read the stored program, or trace and
+        store it where none is stored yet (a first run), and compile it (in a repeated run a read of the
+        compilation cache). Where the call would not store it (several devices, no cache folder,
+        ``MJX_HEXAPOD_EXPORT=0``, not exportable) it compiles ``jax.jit``'s own program instead. Either way
+        the first call with such arguments then finds it compiled and runs at once, with the numbers it would
+        have computed otherwise.
 
-        For a thread started before the run needs its programs (:meth:`mjx_hexapod.pipeline.Experiment.execute`):
-        the reads then overlap the run's own work instead of standing before it. Returns whether it compiled
-        a stored program; one never stored (a first run's) is left to the call, which traces and stores it,
-        and so is anything the call would not store (``when``, several devices, no cache folder).
+        For threads started before the run needs its programs (:meth:`mjx_hexapod.pipeline.Experiment.prefetch`):
+        tracing, compilation and reads then overlap the run's own work and each other instead of standing
+        before each call in turn. Returns whether it compiled a program (False where ``when`` says no).
 
         JAX compiles a program once per placement of its arguments: a committed array (``jax.device_put``, a
         previous program's output) is another call than an uncommitted one of the same shape. So each leaf
         here must be placed as the call's will be: an array as it is, a ``jax.ShapeDtypeStruct`` with a
         ``sharding`` for a committed argument and without for an uncommitted one (a fresh ``jnp`` result).
         A leaf placed otherwise costs only this prefetch: the call then compiles (reads) its own."""
+        if self.when is not None and not self.when(*args):
+            return False
         leaves, treedef = jax.tree.flatten(args)
         where = folder()
-        if where is None or (self.when is not None and not self.when(*args)) or not _one_device(leaves):
-            return False
-        try:
-            key = self.key(treedef, leaves)
-        except (pickle.PicklingError, TypeError, AttributeError, ValueError):
-            return False
+        key = None
+        if where is not None and _one_device(leaves):
+            try:
+                key = self.key(treedef, leaves)
+            except (pickle.PicklingError, TypeError, AttributeError, ValueError):
+                pass
+        if key is None:
+            self._jit.lower(*args).compile()
+            self.stats["prefetched"] += 1
+            return True
         with self._lock(key):
-            if key in self._off:
-                return False
-            if key not in self._calls:
-                entry = self._load(where / f"{key}.pkl", treedef)
-                if entry is None:
-                    return False
-                self._calls[key] = entry
-            call, _ = self._calls[key]
-            call.lower(*map(_call_spec, leaves)).compile()
+            if key not in self._calls and key not in self._off:
+                path = where / f"{key}.pkl"
+                if path.with_suffix(".unexportable").exists():
+                    self._off.add(key)
+                else:
+                    entry = self._load(path, treedef) or self._export(path, treedef, leaves, key)
+                    if entry is not None:
+                        self._calls[key] = entry
+            if key in self._calls:
+                call, _ = self._calls[key]
+                call.lower(*map(_call_spec, leaves)).compile()
+            else:  # not exportable: the call goes through jax.jit
+                self._jit.lower(*args).compile()
             self.stats["prefetched"] += 1
         return True
 

@@ -209,16 +209,32 @@ thread.start(); thread.join()
 del xla[:]
 result["prefetch"] = dict(ok=box["ok"], got=np.asarray(early(rough(0), pop, key)).tolist(), stats=early.stats,
                           xla_in_call=len(xla))
+def prefetched_call(program):
+    # program prefetched in another thread, then called: its result, stats and the call's XLA events
+    box = {}
+    thread = threading.Thread(target=lambda: box.update(ok=program.prefetch(rough(0), *specs)))
+    thread.start(); thread.join()
+    del xla[:]
+    got = np.asarray(program(rough(0), pop, key)).tolist()
+    return dict(ok=box["ok"], got=got, stats=dict(program.stats), xla_in_call=len(xla))
+
 if first_process:  # the reference: plain jax.jit
     result["ref"] = np.asarray(jax.jit(evaluate)(rough(0), pop, key)).tolist()
-    unstored = StoredProgram(evaluate, "test_never_stored", static=cfg, when=mjx_only)
-    result["unstored"] = dict(ok=unstored.prefetch(rough(0), *specs), stats=unstored.stats)
+    # a program not stored yet (a first run's) is traced, stored and compiled by the prefetch
+    result["unstored"] = prefetched_call(StoredProgram(evaluate, "test_first_prefetched", static=cfg, when=mjx_only))
+    for f in set(os.listdir(programs.folder())) - set(result["files"]):  # the second process sees the first's store
+        os.remove(programs.folder() / f)
+    # a native task's (when says no): left to the call
+    result["refused"] = StoredProgram(evaluate, "test_evaluate", static=cfg, when=mjx_only).prefetch(
+        HexapodTask("flat", 0, cfg, "native"), *specs)
 else:
     # MJX_HEXAPOD_EXPORT=0 (read at each call) turns the store off: plain jax.jit, nothing written
     os.environ["MJX_HEXAPOD_EXPORT"] = "0"
     off = StoredProgram(evaluate, "test_evaluate", static=cfg, when=mjx_only)
     result["off"] = dict(got=np.asarray(off(rough(0), pop, key)).tolist(), stats=off.stats,
                          folder=programs.folder())
+    # with the store off the prefetch compiles jax.jit's own program, which the call then finds
+    result["off_prefetched"] = prefetched_call(StoredProgram(evaluate, "test_evaluate", static=cfg, when=mjx_only))
     # a corrupt file is exported again, not run
     os.environ["MJX_HEXAPOD_EXPORT"] = "1"
     stored = [f for f in os.listdir(programs.folder()) if f.endswith(".pkl")]
@@ -252,8 +268,11 @@ def test_stored_programs_are_kept_between_processes_and_give_the_jitted_results(
         pre = r["prefetch"]
         assert pre["ok"] and pre["stats"] == {"exported": 0, "loaded": 1, "jitted": 0, "prefetched": 1}, pre
         assert pre["xla_in_call"] == 0 and pre["got"] == first["got"], pre
-    # a program never stored is left to its call (which traces and stores it)
-    assert first["unstored"] == {"ok": False, "stats": {"exported": 0, "loaded": 0, "jitted": 0, "prefetched": 0}}
+    # a program never stored is traced, stored and compiled by the prefetch; a refused one is left to its call
+    unstored = first["unstored"]
+    assert unstored["ok"] and unstored["xla_in_call"] == 0 and unstored["got"] == first["got"], unstored
+    assert unstored["stats"] == {"exported": 1, "loaded": 0, "jitted": 0, "prefetched": 1}, unstored
+    assert first["refused"] is False
     programs = [f for f in first["files"] if f.endswith(".pkl")]
     assert first["traced"] == 1 and len(programs) == 1 and second["files"] == first["files"]
     assert len(first["files"]) == 2 and any(f.endswith(".unexportable") for f in first["files"])
@@ -268,6 +287,9 @@ def test_stored_programs_are_kept_between_processes_and_give_the_jitted_results(
     off = second["off"]
     assert off["stats"] == {"exported": 0, "loaded": 0, "jitted": 1, "prefetched": 0} and off["folder"] is None
     assert off["got"] == first["ref"]
+    off_pre = second["off_prefetched"]
+    assert off_pre["ok"] and off_pre["xla_in_call"] == 0 and off_pre["got"] == first["ref"], off_pre
+    assert off_pre["stats"] == {"exported": 0, "loaded": 0, "jitted": 1, "prefetched": 1}, off_pre
     again = second["again"]
     assert again["stats"] == {"exported": 1, "loaded": 0, "jitted": 0, "prefetched": 0}
     assert again["got"] == first["got"]
@@ -364,7 +386,7 @@ def test_a_resumed_run_reads_the_programs_the_first_run_stored(tmp_path):
     assert sorted(p.name for p in (cache / "exported").iterdir()) == stored  # nothing traced and stored anew
     again = json.loads((out / "results.json").read_text())
     assert {k for k in first if first[k] != again.get(k)} <= {"timings", "chunks"}
-    # a repeated run with the prefetch on (the default on a GPU only) reads all four programs in its thread,
+    # a repeated run with the prefetch on (MJX_HEXAPOD_PREFETCH=1) reads all four programs in its threads,
     # stores nothing and reports the same
     env["MJX_HEXAPOD_PREFETCH"] = "1"
     run("--preset", "smoke", "--backend", "mjx", "--experiment.video", "false", "--out", str(tmp_path / "repeat"))
@@ -407,19 +429,19 @@ def test_compile_time_names_each_program_and_whether_it_was_read_from_the_cache(
     assert second["read_s"] is not None and 0 <= second["read_s"] <= second["seconds"]
 
 
-def test_the_prefetch_is_on_where_the_device_is_not_the_cpu_and_a_bad_setting_is_refused(monkeypatch, tmp_path):
-    """``MJX_HEXAPOD_PREFETCH``: unset, on for a GPU and off on the CPU (measured: no gain there,
-    docs/performance.md); 1 and 0 force it; anything else is refused by name, before a run folder is made."""
+def test_the_prefetch_is_off_unless_asked_for_and_a_bad_setting_is_refused(monkeypatch, tmp_path):
+    """``MJX_HEXAPOD_PREFETCH``: 1 on; unset or 0 off (not measured on a GPU yet, slower on this CPU:
+    docs/performance.md); anything else is refused by name, before a run folder is made."""
     import mjx_hexapod as mh
     from mjx_hexapod.pipeline import Experiment, prefetch_wanted
 
     monkeypatch.delenv("MJX_HEXAPOD_PREFETCH", raising=False)
-    assert prefetch_wanted("gpu") and not prefetch_wanted("cpu")
+    assert not prefetch_wanted()
     monkeypatch.setenv("MJX_HEXAPOD_PREFETCH", "1")
-    assert prefetch_wanted("cpu")
+    assert prefetch_wanted()
     monkeypatch.setenv("MJX_HEXAPOD_PREFETCH", "0")
-    assert not prefetch_wanted("gpu")
+    assert not prefetch_wanted()
     monkeypatch.setenv("MJX_HEXAPOD_PREFETCH", "yes")
-    with pytest.raises(ValueError, match="MJX_HEXAPOD_PREFETCH='yes'.*allowed 0"):
+    with pytest.raises(ValueError, match="MJX_HEXAPOD_PREFETCH='yes'.*allowed 1"):
         Experiment.create(tmp_path / "run", mh.DEFAULT, backend="native")
     assert not (tmp_path / "run").exists()
