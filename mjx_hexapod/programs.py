@@ -185,15 +185,20 @@ class StoredProgram:
             # (ValueError: a cycle, which pickling without the memo cannot write)
             return None
         with self._lock(key):  # a prefetch of this program (below) finishes first: one read, one compilation
-            if key not in self._calls and key not in self._off:
-                path = where / f"{key}.pkl"
-                if path.with_suffix(".unexportable").exists():
-                    self._off.add(key)  # an earlier process found it cannot be exported: do not trace it twice
-                else:
-                    entry = self._load(path, treedef) or self._export(path, treedef, leaves, key)
-                    if entry is not None:
-                        self._calls[key] = entry
-            return self._calls.get(key)
+            return self._entry(key, where, treedef, leaves)
+
+    def _entry(self, key: str, where: Path, treedef, leaves):
+        """The stored program of ``key``: kept from before, read from ``where``, or traced and stored there;
+        None where it cannot be exported. Called with the key's lock held."""
+        if key not in self._calls and key not in self._off:
+            path = where / f"{key}.pkl"
+            if path.with_suffix(".unexportable").exists():
+                self._off.add(key)  # an earlier process found it cannot be exported: do not trace it twice
+            else:
+                entry = self._load(path, treedef) or self._export(path, treedef, leaves, key)
+                if entry is not None:
+                    self._calls[key] = entry
+        return self._calls.get(key)
 
     def _lock(self, key: str) -> threading.Lock:
         with self._locks_lock:
@@ -232,17 +237,9 @@ class StoredProgram:
             self.stats["prefetched"] += 1
             return True
         with self._lock(key):
-            if key not in self._calls and key not in self._off:
-                path = where / f"{key}.pkl"
-                if path.with_suffix(".unexportable").exists():
-                    self._off.add(key)
-                else:
-                    entry = self._load(path, treedef) or self._export(path, treedef, leaves, key)
-                    if entry is not None:
-                        self._calls[key] = entry
-            if key in self._calls:
-                call, _ = self._calls[key]
-                call.lower(*map(_call_spec, leaves)).compile()
+            entry = self._entry(key, where, treedef, leaves)
+            if entry is not None:
+                entry[0].lower(*map(_call_spec, leaves)).compile()
             else:  # not exportable: the call goes through jax.jit
                 self._jit.lower(*args).compile()
             self.stats["prefetched"] += 1
