@@ -87,6 +87,14 @@ unpack_condition() {
   [ -d "/tmp/precision/gpu-study-full/$1" ] || tar xzf docs/data/gpu-study-full-run.tgz -C /tmp/precision \
     --exclude='*/checkpoints/*' "gpu-study-full/$1"
 }
+# COND's validated gaits on MJX with PHYSICS (JSON), from its native fall_rate64.json's starts:
+# OUT/fall_rate64_COND_mjx_NAME.{json,log}
+mjx_fall_rate() {
+  local c=$1 name=$2 physics=$3 t=$SECONDS
+  python benchmarks/fall_rate.py "/tmp/precision/gpu-study-full/$c" --backend mjx --starts 64 --terrains 2 \
+    --physics "$physics" --json "$out/fall_rate64_${c}_mjx_$name.json" > "$out/fall_rate64_${c}_mjx_$name.log" 2>&1
+  echo "$c $name: exit $? $((SECONDS - t)) s"; tail -4 "$out/fall_rate64_${c}_mjx_$name.log"
+}
 case $mode in
 bench)
   python benchmarks/rollout.py --batches 16384 32768 --native-batches 1024 --terrains flat --repeats 3 --json "$out/new_flat.json"
@@ -164,11 +172,7 @@ precision)
   for c in default iter4_torque1.0; do
     unpack_condition "$c" || exit 1
     for p in default float32; do
-      t=$SECONDS
-      python benchmarks/fall_rate.py "/tmp/precision/gpu-study-full/$c" --backend mjx --starts 64 --terrains 2 \
-        --physics "{\"control.matmul_precision\": \"$p\"}" --json "$out/fall_rate64_${c}_mjx_$p.json" \
-        > "$out/fall_rate64_${c}_mjx_$p.log" 2>&1
-      echo "$c $p: exit $? $((SECONDS - t)) s"; tail -4 "$out/fall_rate64_${c}_mjx_$p.log"
+      mjx_fall_rate "$c" "$p" "{\"control.matmul_precision\": \"$p\"}"
     done
   done
   for p in default float32; do
@@ -220,11 +224,7 @@ line-search)
     unpack_condition "$c" || exit 1
     extra=""; [ "$c" = samples2 ] && extra=", \"fitness.samples\": 4"
     for ls in 8 4; do
-      t=$SECONDS
-      python benchmarks/fall_rate.py "/tmp/precision/gpu-study-full/$c" --backend mjx --starts 64 --terrains 2 \
-        --physics "{\"control.ls_iterations\": $ls$extra}" --json "$out/fall_rate64_${c}_mjx_ls$ls.json" \
-        > "$out/fall_rate64_${c}_mjx_ls$ls.log" 2>&1
-      echo "$c ls $ls: exit $? $((SECONDS - t)) s"; tail -4 "$out/fall_rate64_${c}_mjx_ls$ls.log"
+      mjx_fall_rate "$c" "ls$ls" "{\"control.ls_iterations\": $ls$extra}"
     done
   done
   ;;
