@@ -27,8 +27,8 @@
 #                                                  and the rollout speed at both
 #   bash benchmarks/gpu_suite.sh xla-flags OUT  # the speed issue's launch latency: rollouts at batches 480, 2,400
 #                                                  and 16,384 under XLA's defaults, with while loops in command
-#                                                  buffers, and with Triton GEMMs, a process each (same
-#                                                  fitness bit for bit, or the variant changes the physics);
+#                                                  buffers, and with Triton GEMMs, a process each (fitness
+#                                                  digest and mean per row);
 #                                                  and at control.ls_iterations 4 instead of 8;
 #                                                  TERRAINS=flat or rough for one terrain a call; VARIANTS
 #                                                  picks variants (xla_default_again, xla_determ,
@@ -188,7 +188,8 @@ xla-flags)
   # XLA's defaults; with while loops and conditionals in command buffers too (CUDA graphs with conditional
   # nodes: a loop runs on the device without the host deciding each iteration; the default set is FUSION,
   # CUBLAS, CUBLASLT, CUSTOM_CALL, CUDNN, DYNAMIC_SLICE_FUSION); and the Triton GEMM emitter for every
-  # product (MJX's docs). A variant must give the same fitness bit for bit (rollout.py's fitness_sha).
+  # product (MJX's docs). rollout.py's fitness_sha and fitness_mean say what a variant computed; on an H100 the
+  # same variant gave other digests from one process to the next (2026-12-23), so compare means and failures.
   # And a physics setting beside them (NAME|XLA_FLAGS|rollout.py --set): under vmap MJX's line search (a
   # scan of lax.cond, made a select) computes all ls_iterations; 4 instead of the defaults' 8 left 319 of
   # 320 MJX rollouts bit for bit the same on the CPU (docs/performance.md, target 2).

@@ -12,8 +12,11 @@ changes the physics (e.g. ``--set control.solver_iterations=1``) to compare
 settings in one command. ``--profile`` times the parts of one MJX physics
 step (kinematics, collision, constraint solve, rest) on a batch. Prints a
 Markdown table and, with ``--json``, writes the rows; each row has a digest
-of its fitness array (``fitness_sha``), so settings that must not change the
-numbers (``XLA_FLAGS``, printed) can be compared bit for bit.
+of its fitness array (``fitness_sha``) and its mean, so settings that must not
+change the numbers (``XLA_FLAGS``, printed) can be compared bit for bit where
+a process's numbers repeat (on this CPU; not on an H100, where the same
+settings gave other digests from one process to the next:
+docs/performance.md, target 2).
 """
 
 import argparse

@@ -134,16 +134,21 @@ def history_template(task: str, config: Config, generations: int, runs: int | No
     """Shapes of a task's history (one row per generation, generation 0 included), from ``jax.eval_shape``;
     ``runs`` (default :func:`n_runs`) for a part of the task's runs."""
     r = n_runs(task, config) if runs is None else runs
-    pop = jax.ShapeDtypeStruct((r, config.mgg.population, config.mgg.padded_postures, 18), jnp.float32)
-    length = jax.ShapeDtypeStruct((r, config.mgg.population), jnp.int32)
 
-    def one(p, n):
+    def one(pop):
         st = jax.eval_shape(lambda: _state_template(config, r))
-        return evolution.stats(dataclasses.replace(st, mgg=dataclasses.replace(
-            st.mgg, population=Chromosome(p, n))), jnp.zeros((r, len(CAUSES)), jnp.int32), 0, config)
+        return evolution.stats(dataclasses.replace(st, mgg=dataclasses.replace(st.mgg, population=pop)),
+                               jnp.zeros((r, len(CAUSES)), jnp.int32), 0, config)
 
-    st = jax.eval_shape(one, pop, length)
+    st = jax.eval_shape(one, population_template(config, r))
     return {k: jax.ShapeDtypeStruct((generations + 1,) + v.shape, v.dtype) for k, v in vars(st).items()}
+
+
+def population_template(config: Config, runs: int) -> Chromosome:
+    """Shapes of ``runs`` populations, ``Chromosome[runs, population]`` of ``jax.ShapeDtypeStruct``s."""
+    p = config.mgg.population
+    return Chromosome(jax.ShapeDtypeStruct((runs, p, config.mgg.padded_postures, 18), jnp.float32),
+                      jax.ShapeDtypeStruct((runs, p), jnp.int32))
 
 
 def _state_template(config: Config, r: int):
@@ -435,18 +440,16 @@ class Experiment:
         from mjx_hexapod.evaluation import _tables
 
         cfg = self.config
-        f32 = jnp.float32
         calls = []
         if self.states[name] is None:  # the initial evaluation is still to come
-            rows, pop_n = n_runs(name, cfg), cfg.mgg.population
+            rows = n_runs(name, cfg)
 
             def evaluation():
                 task = self.task(name)
-                pop = Chromosome(jax.ShapeDtypeStruct((rows, pop_n, cfg.mgg.padded_postures, 18), f32),
-                                 jax.ShapeDtypeStruct((rows, pop_n), jnp.int32))
                 keys = jax.eval_shape(lambda: jax.random.split(jax.random.key(0), rows))
-                return self.packed(name).evaluate_runs.prefetch(task, _tables(task, rows), pop, keys,
-                                                                jax.ShapeDtypeStruct((), f32))
+                return self.packed(name).evaluate_runs.prefetch(task, _tables(task, rows),
+                                                                population_template(cfg, rows), keys,
+                                                                jax.ShapeDtypeStruct((), jnp.float32))
             calls.append(("evaluation", evaluation))
 
         def chunk():

@@ -29,6 +29,7 @@ straight to ``jax.jit``. Results are the same bit for bit as the jitted function
 
 from __future__ import annotations
 
+import contextlib
 import functools
 import hashlib
 import io
@@ -176,16 +177,25 @@ class StoredProgram:
 
     def _stored(self, args, leaves, treedef):
         """``(jitted call, output tree)`` of the stored program for these arguments, or None for ``jax.jit``."""
-        where = folder()
-        if where is None or (self.when is not None and not self.when(*args)) or not _one_device(leaves):
+        if self.when is not None and not self.when(*args):
             return None
-        try:
-            key = self.key(treedef, leaves)
-        except (pickle.PicklingError, TypeError, AttributeError, ValueError):  # static data not picklable
-            # (ValueError: a cycle, which pickling without the memo cannot write)
+        where, key = self._store_key(leaves, treedef)
+        if key is None:
             return None
         with self._lock(key):  # a prefetch of this program (below) finishes first: one read, one compilation
             return self._entry(key, where, treedef, leaves)
+
+    def _store_key(self, leaves, treedef) -> tuple:
+        """``(folder, key)`` where these arguments' program may be stored, or ``(None, None)``: no cache
+        folder, arguments on several devices, or static data that cannot be pickled."""
+        where = folder()
+        if where is None or not _one_device(leaves):
+            return None, None
+        try:
+            return where, self.key(treedef, leaves)
+        except (pickle.PicklingError, TypeError, AttributeError, ValueError):  # static data not picklable
+            # (ValueError: a cycle, which pickling without the memo cannot write)
+            return None, None
 
     def _entry(self, key: str, where: Path, treedef, leaves):
         """The stored program of ``key``: kept from before, read from ``where``, or traced and stored there;
@@ -225,22 +235,12 @@ class StoredProgram:
         if self.when is not None and not self.when(*args):
             return False
         leaves, treedef = jax.tree.flatten(args)
-        where = folder()
-        key = None
-        if where is not None and _one_device(leaves):
-            try:
-                key = self.key(treedef, leaves)
-            except (pickle.PicklingError, TypeError, AttributeError, ValueError):
-                pass
-        if key is None:
-            self._jit.lower(*args).compile()
-            self.stats["prefetched"] += 1
-            return True
-        with self._lock(key):
-            entry = self._entry(key, where, treedef, leaves)
+        where, key = self._store_key(leaves, treedef)
+        with self._lock(key) if key is not None else contextlib.nullcontext():
+            entry = None if key is None else self._entry(key, where, treedef, leaves)
             if entry is not None:
                 entry[0].lower(*map(_call_spec, leaves)).compile()
-            else:  # not exportable: the call goes through jax.jit
+            else:  # not stored, or not exportable: the call goes through jax.jit
                 self._jit.lower(*args).compile()
             self.stats["prefetched"] += 1
         return True

@@ -202,13 +202,6 @@ main = threading.get_ident()
 jax.monitoring.register_event_duration_secs_listener(
     lambda e, s, **kw: xla.append(e) if e.startswith(("/jax/core/compile/backend", "/jax/compilation_cache/cache_r"))
     and threading.get_ident() == main else None)
-early = StoredProgram(evaluate, "test_evaluate", static=cfg, when=mjx_only)
-box = {}
-thread = threading.Thread(target=lambda: box.update(ok=early.prefetch(rough(0), *specs)))
-thread.start(); thread.join()
-del xla[:]
-result["prefetch"] = dict(ok=box["ok"], got=np.asarray(early(rough(0), pop, key)).tolist(), stats=early.stats,
-                          xla_in_call=len(xla))
 def prefetched_call(program):
     # program prefetched in another thread, then called: its result, stats and the call's XLA events
     box = {}
@@ -217,6 +210,8 @@ def prefetched_call(program):
     del xla[:]
     got = np.asarray(program(rough(0), pop, key)).tolist()
     return dict(ok=box["ok"], got=got, stats=dict(program.stats), xla_in_call=len(xla))
+
+result["prefetch"] = prefetched_call(StoredProgram(evaluate, "test_evaluate", static=cfg, when=mjx_only))
 
 if first_process:  # the reference: plain jax.jit
     result["ref"] = np.asarray(jax.jit(evaluate)(rough(0), pop, key)).tolist()
