@@ -194,9 +194,9 @@ xla-flags)
   # scan of lax.cond, made a select) computes all ls_iterations; 4 instead of the defaults' 8 left 319 of
   # 320 MJX rollouts bit for bit the same on the CPU (docs/performance.md, target 2).
   cmd=FUSION,CUBLAS,CUBLASLT,CUSTOM_CALL,CUDNN,DYNAMIC_SLICE_FUSION
-  # Also known, run when VARIANTS names them: the same process twice (xla_default_again: MJX on an H100 gave
-  # other digests from one process to the next, 2026-12-23), and XLA's deterministic ops (no atomics in
-  # reductions) twice, to see whether they make a process's numbers repeatable and what they cost.
+  # Also known, run when VARIANTS names them: the defaults in a second process (xla_default_again), and XLA's
+  # deterministic ops (no atomics in reductions) twice, to see whether they make a process's numbers repeat
+  # in the next and what they cost.
   variants=("xla_default||" "xla_while|--xla_gpu_enable_command_buffer=$cmd,WHILE,CONDITIONAL|"
             "xla_triton|--xla_gpu_triton_gemm_any=true|" "ls4||control.ls_iterations=4"
             "xla_default_again||" "xla_determ|--xla_gpu_deterministic_ops=true|"
@@ -267,7 +267,7 @@ compile)
   # target 5: what a repeated run pays for compilation (benchmarks/compile_time.py), the traces kept between
   # processes off (MJX_HEXAPOD_EXPORT=0) and on; paper shapes, 2 + 2 generations, no report simulations.
   # One fresh cache folder: each mode runs once to fill it, then once more (the repeated run).
-  # EXPORTS="1": only the mode that keeps the traces (the one target 5 is measured on), a first run and a repeat
+  # EXPORTS="1": only the mode that keeps the traces (the one target 5 is measured on)
   export MJX_HEXAPOD_CACHE=/tmp/jax-cache-compile
   # With traces kept, two more runs with the prefetch threads on (Experiment.prefetch, MJX_HEXAPOD_PREFETCH=1): a
   # repeat, and a first run into a fresh cache folder of its own; the stages' times in each run's results.json
