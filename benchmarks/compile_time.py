@@ -12,6 +12,12 @@ timed inside its caller too, so the trace total can exceed the time spent; XLA's
 persistent cache's reads (also shown alone), so "paid" = tracing + lowering + XLA compile/read.
 The programs that took longest to compile or read are listed by name (``--top``, JSON ``programs``):
 a cache read is put down to the XLA event it happened in (JAX times the read inside it).
+
+With the prefetch threads on (``MJX_HEXAPOD_PREFETCH=1``, ``Experiment.prefetch``) much of that is paid
+beside the run rather than in its way, so the totals are also split by thread: "on the run's thread"
+(events of the main thread) and "in other threads", and "waited" = what the run's thread paid itself
+plus the time its calls stood waiting for a prefetch of their program to finish
+(``mjx_hexapod.programs.prefetch_waits``): the compilation the run waited for (JSON ``waited_s``).
 """
 
 import argparse
@@ -68,6 +74,7 @@ def main(argv=None):
         sys.exit(f"--top must be 0 or more, not {a.top}")
     programs = ProgramTimes()
     totals, counts, largest = defaultdict(float), defaultdict(int), defaultdict(float)
+    on_main = defaultdict(float)  # the same totals, events of the run's own (main) thread only
 
     def listen(event, seconds, **kw):
         if event in EVENTS:
@@ -75,6 +82,8 @@ def main(argv=None):
             totals[name] += seconds
             counts[name] += 1
             largest[name] = max(largest[name], seconds)
+            if threading.current_thread() is threading.main_thread():
+                on_main[name] += seconds
         programs(event, seconds, **kw)
 
     jax.monitoring.register_event_duration_secs_listener(listen)
@@ -90,8 +99,16 @@ def main(argv=None):
           f"cache {jax.config.jax_compilation_cache_dir}")
     for n, r in rows.items():
         print(f"  {n:16s} {r['seconds']:8.2f} s over {r['events']:5d} events (largest {r['largest_s']:.2f} s)")
-    paid = sum(rows[n]["seconds"] for n in ("tracing", "lowering", "XLA compile/read"))
+    paid_names = ("tracing", "lowering", "XLA compile/read")
+    paid = sum(rows[n]["seconds"] for n in paid_names)
     print(f"  paid for compilation: {paid:.1f} s")
+    from mjx_hexapod.programs import prefetch_waits
+
+    main_paid = sum(on_main[n] for n in paid_names)
+    waits = prefetch_waits()
+    waited = main_paid + waits["seconds"]
+    print(f"    on the run's thread {main_paid:.1f} s, in other threads {paid - main_paid:.1f} s; the run's calls "
+          f"waited {waits['seconds']:.1f} s for {waits['calls']} prefetches: waited for compilation {waited:.1f} s")
     top = programs.largest(a.top)
     if top:
         print(f"  longest XLA compiles or reads ({len(programs.rows)} programs):")
@@ -103,6 +120,9 @@ def main(argv=None):
             json.dump({"command": "python benchmarks/compile_time.py " + " ".join(argv), "wall_s": round(wall, 3),
                        "exit": rc, "export": export,
                        "device": str(jax.devices()[0]), "timers": rows, "paid_s": round(paid, 3),
+                       "run_thread": {n: round(on_main[n], 3) for n in EVENTS.values()},
+                       "run_thread_paid_s": round(main_paid, 3), "prefetch_wait_s": round(waits["seconds"], 3),
+                       "prefetch_waits": waits["calls"], "waited_s": round(waited, 3),
                        "programs": top}, f, indent=1)
     return rc
 

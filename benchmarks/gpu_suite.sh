@@ -268,16 +268,17 @@ compile)
   # processes off (MJX_HEXAPOD_EXPORT=0) and on; paper shapes, 2 + 2 generations, no report simulations.
   # One fresh cache folder: each mode runs once to fill it, then once more (the repeated run).
   # EXPORTS="1": only the mode that keeps the traces (the one target 5 is measured on)
-  export MJX_HEXAPOD_CACHE=/tmp/jax-cache-compile
   # With traces kept, two more runs with the prefetch threads on (Experiment.prefetch, MJX_HEXAPOD_PREFETCH=1): a
   # repeat, and a first run into a fresh cache folder of its own; the stages' times in each run's results.json
   # (kept as *_results.json) show what the run waited for.
+  # REPS="first_prefetch first repeat_prefetch repeat" (EXPORTS=1): the same runs in another order, for a
+  # second look (each repeat must come after the first run of its cache folder)
   for ex in ${EXPORTS:-0 1}; do
-    reps="first repeat"; [ "$ex" = 1 ] && reps="first repeat repeat_prefetch first_prefetch"
+    reps="first repeat"; [ "$ex" = 1 ] && reps=${REPS:-first repeat repeat_prefetch first_prefetch}
     for rep in $reps; do
       pf=0; [ "${rep#*_}" = prefetch ] && pf=1
-      [ "$rep" = first_prefetch ] && export MJX_HEXAPOD_CACHE=/tmp/jax-cache-compile-prefetch
-      MJX_HEXAPOD_EXPORT=$ex MJX_HEXAPOD_PREFETCH=$pf python benchmarks/compile_time.py \
+      cache=/tmp/jax-cache-compile; [ "$rep" = first_prefetch ] && cache=/tmp/jax-cache-compile-prefetch
+      MJX_HEXAPOD_CACHE=$cache MJX_HEXAPOD_EXPORT=$ex MJX_HEXAPOD_PREFETCH=$pf python benchmarks/compile_time.py \
         --json "$out/compile_export${ex}_$rep.json" -- \
         --preset paper --generations 2 --target-generations 2 --block 2 --backend mjx --experiment.video false \
         --experiment.fidelity false --experiment.generalisation_terrains 0 --no-progress \

@@ -36,11 +36,29 @@ import io
 import os
 import pickle
 import threading
+import time
 from pathlib import Path
 
 import jax
 
 VERSION = 1  # of the file layout below
+
+_WAITS = {"seconds": 0.0, "calls": 0}  # calls that waited for a prefetch of their program, and how long
+_WAITS_LOCK = threading.Lock()
+
+
+def _waited(seconds: float) -> None:
+    with _WAITS_LOCK:
+        _WAITS["seconds"] += seconds
+        _WAITS["calls"] += 1
+
+
+def prefetch_waits() -> dict:
+    """``{"seconds", "calls"}``: how long this process's calls of stored programs stood waiting for a
+    :meth:`StoredProgram.prefetch` of the same program to finish (the part of a prefetched compilation the
+    run still paid; ``benchmarks/compile_time.py`` adds it to the compilations on the run's own thread)."""
+    with _WAITS_LOCK:
+        return dict(_WAITS)
 
 
 @functools.lru_cache(maxsize=1)
@@ -182,8 +200,15 @@ class StoredProgram:
         where, key = self._store_key(leaves, treedef)
         if key is None:
             return None
-        with self._lock(key):  # a prefetch of this program (below) finishes first: one read, one compilation
+        lock = self._lock(key)
+        if not lock.acquire(blocking=False):  # a prefetch of this program (below) finishes first: one read,
+            t0 = time.perf_counter()           # one compilation; the call's wait for it is timed
+            lock.acquire()
+            _waited(time.perf_counter() - t0)
+        try:
             return self._entry(key, where, treedef, leaves)
+        finally:
+            lock.release()
 
     def _store_key(self, leaves, treedef) -> tuple:
         """``(folder, key)`` where these arguments' program may be stored, or ``(None, None)``: no cache

@@ -202,21 +202,36 @@ main = threading.get_ident()
 jax.monitoring.register_event_duration_secs_listener(
     lambda e, s, **kw: xla.append(e) if e.startswith(("/jax/core/compile/backend", "/jax/compilation_cache/cache_r"))
     and threading.get_ident() == main else None)
-def prefetched_call(program):
-    # program prefetched in another thread, then called: its result, stats and the call's XLA events
+def prefetched_call(program, started=None):
+    # program prefetched in another thread, then called: its result, stats, the call's XLA events and its
+    # wait for the prefetch; with an Event `started` (set while the prefetch traces) called while it runs
     box = {}
     thread = threading.Thread(target=lambda: box.update(ok=program.prefetch(rough(0), *specs)))
-    thread.start(); thread.join()
+    thread.start()
+    started.wait() if started is not None else thread.join()
     del xla[:]
+    before = programs.prefetch_waits()
     got = np.asarray(program(rough(0), pop, key)).tolist()
-    return dict(ok=box["ok"], got=got, stats=dict(program.stats), xla_in_call=len(xla))
+    after = programs.prefetch_waits()
+    thread.join()
+    return dict(ok=box["ok"], got=got, stats=dict(program.stats), xla_in_call=len(xla),
+                waits=after["calls"] - before["calls"], waited_s=after["seconds"] - before["seconds"])
 
 result["prefetch"] = prefetched_call(StoredProgram(evaluate, "test_evaluate", static=cfg, when=mjx_only))
 
 if first_process:  # the reference: plain jax.jit
     result["ref"] = np.asarray(jax.jit(evaluate)(rough(0), pop, key)).tolist()
-    # a program not stored yet (a first run's) is traced, stored and compiled by the prefetch
-    result["unstored"] = prefetched_call(StoredProgram(evaluate, "test_first_prefetched", static=cfg, when=mjx_only))
+    # a program not stored yet (a first run's) is traced, stored and compiled by the prefetch; here its
+    # call comes while the prefetch is still tracing (slowly), waits for it and is timed waiting
+    tracing = threading.Event()
+
+    def slow_to_trace(task, pop, key):
+        tracing.set()
+        import time; time.sleep(0.5)
+        return evaluate(task, pop, key)
+
+    result["unstored"] = prefetched_call(StoredProgram(slow_to_trace, "test_first_prefetched", static=cfg,
+                                                       when=mjx_only), started=tracing)
     for f in set(os.listdir(programs.folder())) - set(result["files"]):  # the second process sees the first's store
         os.remove(programs.folder() / f)
     # a native task's (when says no): left to the call
@@ -267,6 +282,11 @@ def test_stored_programs_are_kept_between_processes_and_give_the_jitted_results(
     unstored = first["unstored"]
     assert unstored["ok"] and unstored["xla_in_call"] == 0 and unstored["got"] == first["got"], unstored
     assert unstored["stats"] == {"exported": 1, "loaded": 0, "jitted": 0, "prefetched": 1}, unstored
+    # ... its call waited for the prefetch (at least the 0.5 s the trace sleeps) and was timed; the calls that
+    # came after a finished prefetch waited for nothing
+    assert unstored["waits"] == 1 and unstored["waited_s"] >= 0.4, unstored
+    assert all(r[k]["waits"] == 0 == r[k]["waited_s"] for r, k in ((first, "prefetch"), (second, "prefetch"),
+                                                                   (second, "off_prefetched"))), (first, second)
     assert first["refused"] is False
     programs = [f for f in first["files"] if f.endswith(".pkl")]
     assert first["traced"] == 1 and len(programs) == 1 and second["files"] == first["files"]
