@@ -18,6 +18,7 @@ issue that asks for them, each one flag:
 ``torque1.5``        ``iter2_torque3.0`` with ``robot.max_torque=1.5``: servos half as strong
 ``iter4``            ``iter2_torque3.0`` with 4 and 8 iterations: a converged solve at the old torque
 ``iter4_torque1.0``  4 and 8 iterations, ``robot.max_torque=1.0``: the defaults' physics since 2026-12-22
+                     (at JAX's default matrix-product precision, as its kept runs; the defaults: float32)
 ``samples2``         ``iter4_torque1.0`` with ``fitness.samples=2``: half the rollouts a gait
 ===================  =========================================================
 
@@ -45,7 +46,9 @@ from mjx_hexapod.config import Config, override
 _ITER2_TORQUE3 = {"control.solver_iterations": 2, "control.ls_iterations": 6, "robot.max_torque": 3.0,
                   "control.matmul_precision": "default"}  # and JAX's matmul precision (TF32 on its GPUs)
 _ITER4 = {"control.solver_iterations": 4, "control.ls_iterations": 8}
-_ITER4_TORQUE1 = {**_ITER4, "robot.max_torque": 1.0}  # the defaults' physics since 2026-12-22
+# the defaults' physics since 2026-12-22, with the matrix-product precision its 20-seed runs had: JAX's
+# default (TF32 on the GPU), where the defaults have been float32 since 2026-12-23; on a CPU the same numbers
+_ITER4_TORQUE1 = {**_ITER4, "robot.max_torque": 1.0, "control.matmul_precision": "default"}
 
 CONDITIONS = {
     "default": {},

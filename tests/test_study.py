@@ -2,6 +2,7 @@
 
 import json
 import shutil
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -177,18 +178,39 @@ def test_every_condition_is_a_valid_config_that_changes_what_it_names():
         for field, value in fields.items():
             section, key = field.split(".")
             assert getattr(getattr(cfg, section), key) == value, (name, field)
-    physics = lambda c: (c.control.solver_iterations, c.control.ls_iterations, c.robot.max_torque)
-    # the defaults' physics since 2026-12-22 is iter4_torque1.0's; the physics conditions mean the same whatever
-    # the defaults, so they read the same from a base with the physics before
+    physics = lambda c: (c.control.solver_iterations, c.control.ls_iterations, c.robot.max_torque,
+                         c.control.matmul_precision)
+    # the defaults' physics since 2026-12-22 is iter4_torque1.0's but for the matrix products' precision (float32
+    # since 2026-12-23; the condition keeps JAX's default, as its runs had); the physics conditions mean the same
+    # whatever the defaults, so they read the same from a base with the physics before
     old = study.condition_config(base, "iter2_torque3.0")
     for b in (base, old):
-        assert physics(study.condition_config(b, "iter2_torque3.0")) == (2, 6, 3.0)
-        assert physics(study.condition_config(b, "torque1.5")) == (2, 6, 1.5)
-        assert physics(study.condition_config(b, "iter4")) == (4, 8, 3.0)
-        assert physics(study.condition_config(b, "iter4_torque1.0")) == (4, 8, 1.0)
+        assert physics(study.condition_config(b, "iter2_torque3.0")) == (2, 6, 3.0, "default")
+        assert physics(study.condition_config(b, "torque1.5")) == (2, 6, 1.5, "default")
+        assert physics(study.condition_config(b, "iter4")) == (4, 8, 3.0, "default")
+        assert physics(study.condition_config(b, "iter4_torque1.0")) == (4, 8, 1.0, "default")
         two = study.condition_config(b, "samples2")
-        assert physics(two) == (4, 8, 1.0) and two.fitness.samples == 2
-    assert physics(base) == (4, 8, 1.0) and study.condition_config(base, "default") == base
+        assert physics(two) == (4, 8, 1.0, "default") and two.fitness.samples == 2
+    assert physics(base) == (4, 8, 1.0, "float32") and study.condition_config(base, "default") == base
+
+
+def test_the_physics_conditions_give_the_physics_their_kept_study_runs_had():
+    """A physics condition run again simulates what its run in the kept 20-seed study did: every field of
+    ``robot``, ``control``, ``terrain`` and ``fitness`` as in that run's saved config (the study preset)."""
+    import dataclasses
+
+    from mjx_hexapod.pipeline import RunStore
+
+    kept = Path(__file__).resolve().parents[1] / "docs" / "data" / "gpu-study-full"
+    base = cli.preset_config("study")
+    checked = []
+    for name in ("torque1.5", "iter4_torque1.0", "samples2"):
+        ran = dataclasses.asdict(RunStore.open(kept / name).config)
+        now = dataclasses.asdict(study.condition_config(base, name))
+        for section in ("robot", "control", "terrain", "fitness"):
+            assert now[section] == ran[section], (name, section)
+        checked.append(name)
+    assert checked == ["torque1.5", "iter4_torque1.0", "samples2"]
 
 
 def test_second_look_compares_the_re_simulated_best_gaits_pairwise():
