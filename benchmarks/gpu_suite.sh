@@ -59,6 +59,7 @@
 # `baselines`, .wheels-evosax/ (evosax 0.3.2, flax 0.12.8, optax and their pure-Python dependencies
 # for Python 3.12, downloaded with `pip download --no-deps`).
 # Every step prints as it goes and writes JSON under OUT; nvidia-smi samples the GPU every 0.5 s.
+# A device call brings back at most 8 files: where a mode leaves more, they come back packed in OUT/outputs.tgz.
 set -uo pipefail
 mode=${1:?mode: bench | paper | study | compile | baselines | fidelity-ab | report-ab | physics | precision | xla-flags | line-search}
 out=${2:?output folder}
@@ -293,3 +294,12 @@ baselines)
   echo "baselines exit $?"
   ;;
 esac
+# a device call brings back at most 8 files from OUT (the device tool's README): where a mode left more
+# (compile's 8 JSON files and the GPU samples), all but its .tgz files go back packed in OUT/outputs.tgz
+kill $sampler 2>/dev/null; wait $sampler 2>/dev/null
+files=("$out"/*)
+if [ ${#files[@]} -gt 8 ]; then
+  (cd "$out" && find . -maxdepth 1 -type f ! -name '*.tgz' ! -name .packed -printf '%P\n' | sort > .packed \
+    && tar czf outputs.tgz -T .packed && xargs rm -f < .packed && rm -f .packed) \
+    && echo "more than 8 files: packed in $out/outputs.tgz (tar xzf it)"
+fi
