@@ -61,6 +61,30 @@ class ProgramTimes:
         return sorted(self.rows, key=lambda r: -r["seconds"])[:n]
 
 
+class Totals:
+    """Seconds, event counts and the largest event of each of :data:`EVENTS`, over all threads and over the
+    run's own thread (the main one) alone: what the prefetch threads compile beside the run is in the first
+    and not the second (the listener is called in the thread of the event)."""
+
+    def __init__(self):
+        self.seconds, self.events, self.largest = defaultdict(float), defaultdict(int), defaultdict(float)
+        self.on_main = defaultdict(float)
+
+    def __call__(self, event, seconds, **kw):
+        if event in EVENTS:
+            name = EVENTS[event]
+            self.seconds[name] += seconds
+            self.events[name] += 1
+            self.largest[name] = max(self.largest[name], seconds)
+            if threading.current_thread() is threading.main_thread():
+                self.on_main[name] += seconds
+
+    def paid(self, main_only: bool = False) -> float:
+        """Tracing + lowering + XLA compilation (with the cache reads inside it)."""
+        got = self.on_main if main_only else self.seconds
+        return sum(got[n] for n in ("tracing", "lowering", "XLA compile/read"))
+
+
 def main(argv=None):
     argv = sys.argv[1:] if argv is None else argv
     if "--" not in argv:
@@ -72,18 +96,10 @@ def main(argv=None):
     a = p.parse_args(argv[:cut])
     if a.top < 0:
         sys.exit(f"--top must be 0 or more, not {a.top}")
-    programs = ProgramTimes()
-    totals, counts, largest = defaultdict(float), defaultdict(int), defaultdict(float)
-    on_main = defaultdict(float)  # the same totals, events of the run's own (main) thread only
+    programs, totals = ProgramTimes(), Totals()
 
     def listen(event, seconds, **kw):
-        if event in EVENTS:
-            name = EVENTS[event]
-            totals[name] += seconds
-            counts[name] += 1
-            largest[name] = max(largest[name], seconds)
-            if threading.current_thread() is threading.main_thread():
-                on_main[name] += seconds
+        totals(event, seconds, **kw)
         programs(event, seconds, **kw)
 
     jax.monitoring.register_event_duration_secs_listener(listen)
@@ -92,19 +108,18 @@ def main(argv=None):
     t0 = time.time()
     rc = run(argv[cut + 1:], description="experiments/transfer.py")
     wall = time.time() - t0
-    rows = {n: {"seconds": round(totals[n], 3), "events": counts[n], "largest_s": round(largest[n], 3)}
-            for n in EVENTS.values()}
+    rows = {n: {"seconds": round(totals.seconds[n], 3), "events": totals.events[n],
+                "largest_s": round(totals.largest[n], 3)} for n in EVENTS.values()}
     export = os.environ.get("MJX_HEXAPOD_EXPORT", "1")
     print(f"\nrun wall {wall:.1f} s (exit {rc}); MJX_HEXAPOD_EXPORT={export}, "
           f"cache {jax.config.jax_compilation_cache_dir}")
     for n, r in rows.items():
         print(f"  {n:16s} {r['seconds']:8.2f} s over {r['events']:5d} events (largest {r['largest_s']:.2f} s)")
-    paid_names = ("tracing", "lowering", "XLA compile/read")
-    paid = sum(rows[n]["seconds"] for n in paid_names)
+    paid = totals.paid()
     print(f"  paid for compilation: {paid:.1f} s")
     from mjx_hexapod.programs import prefetch_waits
 
-    main_paid = sum(on_main[n] for n in paid_names)
+    main_paid = totals.paid(main_only=True)
     waits = prefetch_waits()
     waited = main_paid + waits["seconds"]
     print(f"    on the run's thread {main_paid:.1f} s, in other threads {paid - main_paid:.1f} s; the run's calls "
@@ -120,7 +135,7 @@ def main(argv=None):
             json.dump({"command": "python benchmarks/compile_time.py " + " ".join(argv), "wall_s": round(wall, 3),
                        "exit": rc, "export": export,
                        "device": str(jax.devices()[0]), "timers": rows, "paid_s": round(paid, 3),
-                       "run_thread": {n: round(on_main[n], 3) for n in EVENTS.values()},
+                       "run_thread": {n: round(totals.on_main[n], 3) for n in EVENTS.values()},
                        "run_thread_paid_s": round(main_paid, 3), "prefetch_wait_s": round(waits["seconds"], 3),
                        "prefetch_waits": waits["calls"], "waited_s": round(waited, 3),
                        "programs": top}, f, indent=1)

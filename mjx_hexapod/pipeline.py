@@ -214,7 +214,8 @@ def check_processes(config: Config, backend: str, tasks, shared_scratch: bool = 
 
 def prefetch_wanted() -> bool:
     """Whether :meth:`Experiment.prefetch` runs: ``MJX_HEXAPOD_PREFETCH=1``; unset or 0, off (on a 2-core CPU
-    it made a first run slower and a repeated one no faster; on a GPU not yet measured, docs/performance.md)."""
+    it made a first run slower and a repeated one no faster; on one H100 both faster, one look so far,
+    docs/performance.md)."""
     wanted = os.environ.get("MJX_HEXAPOD_PREFETCH", "")
     if wanted not in ("", "0", "1"):
         raise ValueError(f"MJX_HEXAPOD_PREFETCH={wanted!r}: allowed 1 (on), 0 or unset (off)")
@@ -411,8 +412,10 @@ class Experiment:
         runs the program it would have compiled. Off for native and sharded runs and several processes, and
         off unless ``MJX_HEXAPOD_PREFETCH=1``: on a 2-core CPU the threads take the cores the simulation and
         each other's compilations run on (a first smoke run 311 s against 250 s, a repeated one no faster);
-        on a GPU, where the host's cores are free while the device works, the gain is predicted, not
-        measured (docs/performance.md). Returns the threads (to join), none where it is off."""
+        on a GPU, where the host's cores are free while the device works, one look on one H100 gave a
+        paper-shaped repeat 32.6 s of wall instead of 42.7 s and a first run 135.7 s instead of 184.0 s
+        (docs/performance.md; not yet repeated, so still off by default). Returns the threads (to join), none
+        where it is off."""
         if not prefetch_wanted() or self.backend != "mjx" or jax.process_count() > 1:
             return []
         names = [t for t in self.tasks if parallel.runs_mesh(self._runs(t)) is None and (

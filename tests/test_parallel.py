@@ -419,33 +419,47 @@ import jax, jax.numpy as jnp
 pipeline.enable_compilation_cache()
 spec = importlib.util.spec_from_file_location("compile_time", os.path.join("benchmarks", "compile_time.py"))
 mod = importlib.util.module_from_spec(spec); spec.loader.exec_module(mod)
-times = mod.ProgramTimes()
+times, totals = mod.ProgramTimes(), mod.Totals()
 jax.monitoring.register_event_duration_secs_listener(times)
 
 def a_named_program(x):
     return jnp.cos(x) * 3 - 1
 
 print(float(jax.jit(a_named_program)(jnp.float32(0.25))))
-print("RESULT " + json.dumps([r for r in times.rows if "a_named_program" in r["program"]]))
+# the totals by thread: what another thread compiles counts in all threads' totals, not in the main thread's
+import threading
+def another_program(x):
+    return jnp.sin(x) * 5 + 2
+
+jax.monitoring.register_event_duration_secs_listener(totals)
+main_only = totals.paid(main_only=True)
+thread = threading.Thread(target=lambda: jax.jit(another_program)(jnp.float32(0.5)).block_until_ready())
+thread.start(); thread.join()
+split = dict(all=totals.paid(), main=totals.paid(main_only=True), before=main_only,
+             xla_events=totals.events["XLA compile/read"])
+print("RESULT " + json.dumps([[r for r in times.rows if "a_named_program" in r["program"]], split]))
 """
 
 
 def test_compile_time_names_each_program_and_whether_it_was_read_from_the_cache(tmp_path):
     """``benchmarks/compile_time.py`` lists the longest XLA compiles by program: a first process compiles
-    the named program, a second reads it from the persistent cache, and the read is put down to it."""
+    the named program, a second reads it from the persistent cache, and the read is put down to it; its
+    totals tell the run's thread from others (a program compiled in a thread counts only in all threads')."""
     env = {"MJX_HEXAPOD_CACHE": str(tmp_path / "cache")}
     rows = []
     for _ in range(2):
         p = run_python(PROGRAM_TIMES, env)
         assert p.returncode == 0, p.stderr[-3000:]
         rows.append(json.loads(p.stdout.split("RESULT ", 1)[1]))
-    (first,), (second,) = rows
+    ((first,), split), ((second,), _) = rows
     assert first["read_s"] is None and first["seconds"] > 0
     assert second["read_s"] is not None and 0 <= second["read_s"] <= second["seconds"]
+    # compile_time.Totals: the other thread's compilation is in the totals, not in the run's (main) thread's
+    assert split["xla_events"] >= 1 and split["all"] > 0 and split["main"] == split["before"] == 0, split
 
 
 def test_the_prefetch_is_off_unless_asked_for_and_a_bad_setting_is_refused(monkeypatch, tmp_path):
-    """``MJX_HEXAPOD_PREFETCH``: 1 on; unset or 0 off (not measured on a GPU yet, slower on this CPU:
+    """``MJX_HEXAPOD_PREFETCH``: 1 on; unset or 0 off (faster on one H100 in one look, slower on this CPU:
     docs/performance.md); anything else is refused by name, before a run folder is made."""
     import mjx_hexapod as mh
     from mjx_hexapod.pipeline import Experiment, prefetch_wanted
