@@ -421,35 +421,25 @@ class Experiment:
         names = [t for t in self.tasks if parallel.runs_mesh(self._runs(t)) is None and (
             self.states[t] is None or int(parallel.to_host(self.states[t].generation).max()) < self.generations[t])]
         self.prefetched = []
-        calls = [(name, what, call) for name in names for what, call in self._prefetch_calls(name)]
-        # in the order the run needs them: each thread traces (or reads) and lowers its program after the one
-        # before has done so (tracing holds the interpreter: four at once made each slower, and the first
-        # needed, the source's evaluation, came last), and the XLA compilations or reads then overlap
-        turns = [threading.Event() for _ in calls]
 
-        def work(i, name, what, call):
+        def work(name, what, call):
             try:
-                if i:
-                    turns[i - 1].wait()
-                if call(turns[i].set):
+                if call():
                     self.prefetched.append(f"{name} {what}")
             except Exception as err:  # the run's own call compiles what this did not
                 self.log(f"note: prefetch of the {name} task's {what} program failed ({err!r:.200}); "
                          "the run compiles it when it needs it")
-            finally:
-                turns[i].set()
 
-        threads = [threading.Thread(target=work, args=(i, name, what, call),
-                                    name=f"mjx_hexapod prefetch {name} {what}", daemon=True)
-                   for i, (name, what, call) in enumerate(calls)]
+        threads = [threading.Thread(target=work, args=(name, what, call), name=f"mjx_hexapod prefetch {name} {what}",
+                                    daemon=True)
+                   for name in names for what, call in self._prefetch_calls(name)]
         for thread in threads:
             thread.start()
         return threads
 
     def _prefetch_calls(self, name: str) -> list:
         """``(what, call)`` pairs: the prefetches of task ``name``'s programs, arguments placed as the run's
-        calls place theirs (fresh populations and keys uncommitted, the state committed to one device);
-        ``call(traced)`` passes ``traced`` on to ``StoredProgram.prefetch``."""
+        calls place theirs (fresh populations and keys uncommitted, the state committed to one device)."""
         from mjx_hexapod.evaluation import _tables
 
         cfg = self.config
@@ -457,23 +447,21 @@ class Experiment:
         if self.states[name] is None:  # the initial evaluation is still to come
             rows = n_runs(name, cfg)
 
-            def evaluation(traced):
+            def evaluation():
                 task = self.task(name)
                 keys = jax.eval_shape(lambda: jax.random.split(jax.random.key(0), rows))
                 return self.packed(name).evaluate_runs.prefetch(task, _tables(task, rows),
                                                                 population_template(cfg, rows), keys,
-                                                                jax.ShapeDtypeStruct((), jnp.float32),
-                                                                traced=traced)
+                                                                jax.ShapeDtypeStruct((), jnp.float32))
             calls.append(("evaluation", evaluation))
 
-        def chunk(traced):
+        def chunk():
             one = jax.sharding.SingleDeviceSharding(jax.local_devices()[0])
             state = jax.tree.map(lambda a: jax.ShapeDtypeStruct(a.shape, a.dtype, weak_type=a.weak_type,
                                                                 sharding=one),
                                  state_template(name, cfg, self._runs(name)))
             params = evolution.make_strategy(cfg).default_params
-            return self._chunk_fn(chunk_length(cfg.experiment.block)).prefetch(state, self.task(name), params,
-                                                                               traced=traced)
+            return self._chunk_fn(chunk_length(cfg.experiment.block)).prefetch(state, self.task(name), params)
         calls.append(("chunk", chunk))
         return calls
 

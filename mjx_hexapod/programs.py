@@ -239,7 +239,7 @@ class StoredProgram:
         with self._locks_lock:
             return self._locks.setdefault(key, threading.Lock())
 
-    def prefetch(self, *args, traced=None) -> bool:
+    def prefetch(self, *args) -> bool:
         """Make the program for arguments shaped like ``args`` (arrays, or ``jax.ShapeDtypeStruct`` leaves
         where the arrays do not exist yet) ready before its first call: read the stored program, or trace and
         store it where none is stored yet (a first run), and compile it (in a repeated run a read of the
@@ -256,11 +256,7 @@ class StoredProgram:
         previous program's output) is another call than an uncommitted one of the same shape. So each leaf
         here must be placed as the call's will be: an array as it is, a ``jax.ShapeDtypeStruct`` with a
         ``sharding`` for a committed argument and without for an uncommitted one (a fresh ``jnp`` result).
-        A leaf placed otherwise costs only this prefetch: the call then compiles (reads) its own.
-
-        ``traced``: called once the Python part is done (reading or tracing and storing the program, and
-        lowering its call), before XLA compiles it or reads it from the cache, so that prefetches can take
-        their turns at the interpreter, which tracing holds, and overlap where XLA does not."""
+        A leaf placed otherwise costs only this prefetch: the call then compiles (reads) its own."""
         if self.when is not None and not self.when(*args):
             return False
         leaves, treedef = jax.tree.flatten(args)
@@ -268,12 +264,9 @@ class StoredProgram:
         with self._lock(key) if key is not None else contextlib.nullcontext():
             entry = None if key is None else self._entry(key, where, treedef, leaves)
             if entry is not None:
-                lowered = entry[0].lower(*map(_call_spec, leaves))
+                entry[0].lower(*map(_call_spec, leaves)).compile()
             else:  # not stored, or not exportable: the call goes through jax.jit
-                lowered = self._jit.lower(*args)
-            if traced is not None:
-                traced()
-            lowered.compile()
+                self._jit.lower(*args).compile()
             self.stats["prefetched"] += 1
         return True
 

@@ -205,10 +205,8 @@ jax.monitoring.register_event_duration_secs_listener(
 def prefetched_call(program, started=None):
     # program prefetched in another thread, then called: its result, stats, the call's XLA events and its
     # wait for the prefetch; with an Event `started` (set while the prefetch traces) called while it runs
-    box = {"traced": 0}
-    def traced():  # the Python part done, before XLA: called once
-        box["traced"] += 1
-    thread = threading.Thread(target=lambda: box.update(ok=program.prefetch(rough(0), *specs, traced=traced)))
+    box = {}
+    thread = threading.Thread(target=lambda: box.update(ok=program.prefetch(rough(0), *specs)))
     thread.start()
     started.wait() if started is not None else thread.join()
     del xla[:]
@@ -216,7 +214,7 @@ def prefetched_call(program, started=None):
     got = np.asarray(program(rough(0), pop, key)).tolist()
     after = programs.prefetch_waits()
     thread.join()
-    return dict(ok=box["ok"], got=got, stats=dict(program.stats), xla_in_call=len(xla), traced=box["traced"],
+    return dict(ok=box["ok"], got=got, stats=dict(program.stats), xla_in_call=len(xla),
                 waits=after["calls"] - before["calls"], waited_s=after["seconds"] - before["seconds"])
 
 result["prefetch"] = prefetched_call(StoredProgram(evaluate, "test_evaluate", static=cfg, when=mjx_only))
@@ -289,9 +287,6 @@ def test_stored_programs_are_kept_between_processes_and_give_the_jitted_results(
     assert unstored["waits"] == 1 and unstored["waited_s"] >= 0.4, unstored
     assert all(r[k]["waits"] == 0 == r[k]["waited_s"] for r, k in ((first, "prefetch"), (second, "prefetch"),
                                                                    (second, "off_prefetched"))), (first, second)
-    # each prefetch said once when its Python part was done (Experiment.prefetch's threads take turns by it)
-    assert all(r[k]["traced"] == 1 for r, k in ((first, "prefetch"), (second, "prefetch"), (first, "unstored"),
-                                                (second, "off_prefetched"))), (first, second)
     assert first["refused"] is False
     programs = [f for f in first["files"] if f.endswith(".pkl")]
     assert first["traced"] == 1 and len(programs) == 1 and second["files"] == first["files"]
