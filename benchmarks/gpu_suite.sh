@@ -299,7 +299,6 @@ esac
 kill $sampler 2>/dev/null; wait $sampler 2>/dev/null
 files=("$out"/*)
 if [ ${#files[@]} -gt 8 ]; then
-  (cd "$out" && find . -maxdepth 1 -type f ! -name '*.tgz' ! -name .packed -printf '%P\n' | sort > .packed \
-    && tar czf outputs.tgz -T .packed && xargs rm -f < .packed && rm -f .packed) \
-    && echo "more than 8 files: packed in $out/outputs.tgz (tar xzf it)"
+  packed=$(cd "$out" && find . -maxdepth 1 -type f ! -name '*.tgz' -printf '%P\n')  # plain names (the README)
+  (cd "$out" && tar czf outputs.tgz $packed && rm -f $packed) && echo "more than 8 files: packed in $out/outputs.tgz"
 fi

@@ -213,9 +213,11 @@ def check_processes(config: Config, backend: str, tasks, shared_scratch: bool = 
 
 
 def prefetch_wanted() -> bool:
-    """Whether :meth:`Experiment.prefetch` runs: ``MJX_HEXAPOD_PREFETCH=1``; unset or 0, off (on a 2-core CPU
-    it made a first run slower and a repeated one no faster; on one H100 both faster, one look so far,
-    docs/performance.md)."""
+    """Whether :meth:`Experiment.prefetch` runs: ``MJX_HEXAPOD_PREFETCH=1``; unset or 0, off. On a 2-core CPU
+    the threads take the cores the simulation and each other's compilations run on (a first smoke run
+    slower, a repeat no faster); on one H100, where the host's cores are free while the device works, a
+    paper-shaped first run and a repeat took less wall time, one look so far (docs/performance.md, "Making
+    the programs ready in threads"), so off until a second look agrees."""
     wanted = os.environ.get("MJX_HEXAPOD_PREFETCH", "")
     if wanted not in ("", "0", "1"):
         raise ValueError(f"MJX_HEXAPOD_PREFETCH={wanted!r}: allowed 1 (on), 0 or unset (off)")
@@ -410,12 +412,8 @@ class Experiment:
         resumed one it reads it back (1.9-3.7 s each, docs/performance.md); either would otherwise stand in
         the run's way at the program's first call, one after the other. The numbers do not change: the call
         runs the program it would have compiled. Off for native and sharded runs and several processes, and
-        off unless ``MJX_HEXAPOD_PREFETCH=1``: on a 2-core CPU the threads take the cores the simulation and
-        each other's compilations run on (a first smoke run 311 s against 250 s, a repeated one no faster);
-        on a GPU, where the host's cores are free while the device works, one look on one H100 gave a
-        paper-shaped repeat 32.6 s of wall instead of 42.7 s and a first run 135.7 s instead of 184.0 s
-        (docs/performance.md; not yet repeated, so still off by default). Returns the threads (to join), none
-        where it is off."""
+        unless :func:`prefetch_wanted` (``MJX_HEXAPOD_PREFETCH=1``; why it is off by default is said there).
+        Returns the threads (to join), none where it is off."""
         if not prefetch_wanted() or self.backend != "mjx" or jax.process_count() > 1:
             return []
         names = [t for t in self.tasks if parallel.runs_mesh(self._runs(t)) is None and (

@@ -203,14 +203,11 @@ def test_the_physics_conditions_give_the_physics_their_kept_study_runs_had():
 
     kept = Path(__file__).resolve().parents[1] / "docs" / "data" / "gpu-study-full"
     base = cli.preset_config("study")
-    checked = []
     for name in ("torque1.5", "iter4_torque1.0", "samples2"):
         ran = dataclasses.asdict(RunStore.open(kept / name).config)
         now = dataclasses.asdict(study.condition_config(base, name))
         for section in ("robot", "control", "terrain", "fitness"):
             assert now[section] == ran[section], (name, section)
-        checked.append(name)
-    assert checked == ["torque1.5", "iter4_torque1.0", "samples2"]
 
 
 def test_second_look_compares_the_re_simulated_best_gaits_pairwise():
