@@ -12,7 +12,8 @@
 #   bash benchmarks/gpu_suite.sh compile OUT [ARGS...]  # target 5: compilation paid by a first and a repeated
 #                                                  paper-shaped run, kept traces off and on (compile_time.py),
 #                                                  and with traces kept a repeat and a first run with the
-#                                                  prefetch threads on; EXPORTS=1: the traces-kept runs only
+#                                                  prefetch threads on; EXPORTS=1: the traces-kept runs only;
+#                                                  then the largest cache entries' reads (cache_read.py)
 #   bash benchmarks/gpu_suite.sh physics OUT old|new [ARGS...]  # the fidelity issue's cost of the defaults'
 #                                                  physics: rollout throughput and the paper-shaped run
 #                                                  (protocol.py --generations 10 --target-generations 10
@@ -287,6 +288,8 @@ compile)
       cp "/tmp/compile-$ex-$rep/results.json" "$out/compile_export${ex}_${rep}_results.json" 2>/dev/null
     done
   done
+  # the cache reads' file read and decompression, for the largest entries (the rest of a read_s is deserializing)
+  python benchmarks/cache_read.py /tmp/jax-cache-compile --json "$out/cache_read.json"
   ;;
 baselines)
   timeout -k 10 "${STOP_AFTER:-100000}" \

@@ -1,5 +1,6 @@
 """The runs axis sharded over 4 forced CPU devices gives the same runs as one device; layering of the modules."""
 
+import importlib.util
 import json
 import os
 import subprocess
@@ -456,6 +457,31 @@ def test_compile_time_names_each_program_and_whether_it_was_read_from_the_cache(
     assert second["read_s"] is not None and 0 <= second["read_s"] <= second["seconds"]
     # compile_time.Totals: the other thread's compilation is in the totals, not in the run's (main) thread's
     assert split["xla_events"] >= 1 and split["all"] > 0 and split["main"] == split["before"] == 0, split
+
+
+def test_cache_read_times_the_largest_entries_as_jax_stores_them(tmp_path, capsys):
+    """``benchmarks/cache_read.py``: the largest entries of a cache folder, decompressed as JAX's cache does
+    (its own ``compress_executable``), with the program's name, the sizes and the timings; bad input refused."""
+    from jax._src import compilation_cache
+
+    spec = importlib.util.spec_from_file_location("cache_read", os.path.join("benchmarks", "cache_read.py"))
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    cache = tmp_path / "cache"
+    cache.mkdir()
+    for name, size in (("jit_chunk_stored-aa-cache", 3_000_000), ("jit__randint-bb-cache", 1_000)):
+        (cache / name).write_bytes(compilation_cache.compress_executable(bytes(range(256)) * (size // 256)))
+    (cache / "exported").mkdir()  # a folder beside the entries (the kept traces) is no entry
+    assert mod.main([str(cache), "--top", "1", "--json", str(tmp_path / "r.json")]) == 0
+    out = json.loads((tmp_path / "r.json").read_text())
+    assert out["entries"] == 2 and out["codec"] == mod.codec()
+    (row,) = out["rows"]
+    assert row["program"] == "jit_chunk_stored" and row["executable_mb"] == round(2_999_808 / 1e6, 3)
+    assert row["stored_mb"] < row["executable_mb"] and row["decompress_s"] >= 0 and row["file_read_s"] >= 0
+    assert "jit_chunk_stored" in capsys.readouterr().out
+    with pytest.raises(SystemExit):
+        mod.main([str(tmp_path / "r.json")])  # not a folder
+    assert "not a folder" in capsys.readouterr().err
 
 
 def test_the_prefetch_is_off_unless_asked_for_and_a_bad_setting_is_refused(monkeypatch, tmp_path):
