@@ -97,12 +97,8 @@ def main(argv=None):
     if a.top < 0:
         sys.exit(f"--top must be 0 or more, not {a.top}")
     programs, totals = ProgramTimes(), Totals()
-
-    def listen(event, seconds, **kw):
-        totals(event, seconds, **kw)
-        programs(event, seconds, **kw)
-
-    jax.monitoring.register_event_duration_secs_listener(listen)
+    for listener in (totals, programs):
+        jax.monitoring.register_event_duration_secs_listener(listener)
     from mjx_hexapod.cli import main as run
 
     t0 = time.time()

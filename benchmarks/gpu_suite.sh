@@ -297,8 +297,7 @@ baselines)
   echo "baselines exit $?"
   ;;
 esac
-# a device call brings back at most 8 files from OUT (the device tool's README): where a mode left more
-# (compile's 8 JSON files and the GPU samples), all but its .tgz files go back packed in OUT/outputs.tgz
+# the 8-file limit (above): all but the .tgz files packed where a mode left more
 kill $sampler 2>/dev/null; wait $sampler 2>/dev/null
 files=("$out"/*)
 if [ ${#files[@]} -gt 8 ]; then

@@ -199,7 +199,7 @@ def test_the_physics_conditions_give_the_physics_their_kept_study_runs_had():
     ``robot``, ``control``, ``terrain`` and ``fitness`` as in that run's saved config (the study preset)."""
     import dataclasses
 
-    from mjx_hexapod.pipeline import RunStore
+    from mjx_hexapod.store import RunStore
 
     kept = Path(__file__).resolve().parents[1] / "docs" / "data" / "gpu-study-full"
     base = cli.preset_config("study")
