@@ -213,15 +213,16 @@ def check_processes(config: Config, backend: str, tasks, shared_scratch: bool = 
 
 
 def prefetch_wanted() -> bool:
-    """Whether :meth:`Experiment.prefetch` runs: ``MJX_HEXAPOD_PREFETCH=1``; unset or 0, off. On a 2-core CPU
-    the threads take the cores the simulation and each other's compilations run on (a first smoke run
-    slower, a repeat no faster); on one H100, where the host's cores are free while the device works, a
-    paper-shaped first run and a repeat took less wall time, one look so far (docs/performance.md, "Making
-    the programs ready in threads"), so off until a second look agrees."""
+    """Whether :meth:`Experiment.prefetch` runs: ``MJX_HEXAPOD_PREFETCH=1`` on, ``0`` off, unset on where JAX's
+    default backend is a GPU and off elsewhere. On one H100, whose host cores are free while the device
+    works, the threads took 7-11 s off a paper-shaped repeat in four looks (the compilation the run waited
+    for 4.3-4.5 s instead of 11.8-12.7 s in three of them) and 48 s off a first run in one
+    (docs/performance.md, "Making the programs ready in threads"); on a 2-core CPU they take the cores the
+    simulation and each other's compilations run on (a first smoke run slower, a repeat no faster)."""
     wanted = os.environ.get("MJX_HEXAPOD_PREFETCH", "")
     if wanted not in ("", "0", "1"):
-        raise ValueError(f"MJX_HEXAPOD_PREFETCH={wanted!r}: allowed 1 (on), 0 or unset (off)")
-    return wanted == "1"
+        raise ValueError(f"MJX_HEXAPOD_PREFETCH={wanted!r}: allowed 1 (on), 0 (off) or unset (on a GPU only)")
+    return wanted == "1" or (wanted == "" and jax.default_backend() == "gpu")
 
 
 def chunk_length(block: int) -> int:
@@ -412,7 +413,7 @@ class Experiment:
         resumed one it reads it back (1.9-3.7 s each, docs/performance.md); either would otherwise stand in
         the run's way at the program's first call, one after the other. The numbers do not change: the call
         runs the program it would have compiled. Off for native and sharded runs and several processes, and
-        unless :func:`prefetch_wanted` (``MJX_HEXAPOD_PREFETCH=1``; why it is off by default is said there).
+        unless :func:`prefetch_wanted` (on a GPU unless ``MJX_HEXAPOD_PREFETCH=0``; why is said there).
         Returns the threads (to join), none where it is off."""
         if not prefetch_wanted() or self.backend != "mjx" or jax.process_count() > 1:
             return []

@@ -484,17 +484,26 @@ def test_cache_read_times_the_largest_entries_as_jax_stores_them(tmp_path, capsy
     assert "not a folder" in capsys.readouterr().err
 
 
-def test_the_prefetch_is_off_unless_asked_for_and_a_bad_setting_is_refused(monkeypatch, tmp_path):
-    """``MJX_HEXAPOD_PREFETCH``: 1 on; unset or 0 off (faster on one H100 in one look, slower on this CPU:
-    docs/performance.md); anything else is refused by name, before a run folder is made."""
+def test_the_prefetch_is_on_on_a_gpu_unless_asked_otherwise_and_a_bad_setting_is_refused(monkeypatch, tmp_path):
+    """``MJX_HEXAPOD_PREFETCH``: 1 on, 0 off, unset on a GPU only (faster on one H100 in four looks, slower
+    on this CPU: docs/performance.md); anything else is refused by name, before a run folder is made."""
+    import jax
+
     import mjx_hexapod as mh
+    from mjx_hexapod import pipeline
     from mjx_hexapod.pipeline import Experiment, prefetch_wanted
 
     monkeypatch.delenv("MJX_HEXAPOD_PREFETCH", raising=False)
+    assert jax.default_backend() == "cpu" and not prefetch_wanted()
+    monkeypatch.setattr(pipeline.jax, "default_backend", lambda: "gpu")
+    assert prefetch_wanted()
+    monkeypatch.setenv("MJX_HEXAPOD_PREFETCH", "0")
     assert not prefetch_wanted()
     monkeypatch.setenv("MJX_HEXAPOD_PREFETCH", "1")
     assert prefetch_wanted()
-    monkeypatch.setenv("MJX_HEXAPOD_PREFETCH", "0")
+    monkeypatch.setattr(pipeline.jax, "default_backend", lambda: "cpu")
+    assert prefetch_wanted()
+    monkeypatch.delenv("MJX_HEXAPOD_PREFETCH")
     assert not prefetch_wanted()
     monkeypatch.setenv("MJX_HEXAPOD_PREFETCH", "yes")
     with pytest.raises(ValueError, match="MJX_HEXAPOD_PREFETCH='yes'.*allowed 1"):
