@@ -85,7 +85,7 @@ class ControlConfig:
     timestep: float = F(0.005, "physics timestep [s]; one joint target per step")
     solver_iterations: int = F(4, "Newton solver iterations per step (docs/design.md: 1 is chaotic, 2 until "
                                    "2026-12-22)")
-    ls_iterations: int = F(8, "line-search iterations per solver iteration (6 until 2026-12-22)")
+    ls_iterations: int = F(4, "line-search iterations per solver iteration (6 until 2026-12-22, 8 until 2026-12-24)")
     matmul_precision: str = F("float32", "precision of the MJX physics' float32 matrix products: 'float32' "
                                          "(full float32 on every device), 'tensorfloat32', or 'default' (JAX's: "
                                          "TensorFloat-32 tensor cores on NVIDIA GPUs since Ampere, float32 on "

@@ -181,7 +181,8 @@ def test_every_condition_is_a_valid_config_that_changes_what_it_names():
     physics = lambda c: (c.control.solver_iterations, c.control.ls_iterations, c.robot.max_torque,
                          c.control.matmul_precision)
     # the defaults' physics since 2026-12-22 is iter4_torque1.0's but for the matrix products' precision (float32
-    # since 2026-12-23; the condition keeps JAX's default, as its runs had); the physics conditions mean the same
+    # since 2026-12-23; the condition keeps JAX's default, as its runs had) and the line search (4 iterations
+    # since 2026-12-24, the condition keeps its runs' 8); the physics conditions mean the same
     # whatever the defaults, so they read the same from a base with the physics before
     old = study.condition_config(base, "iter2_torque3.0")
     for b in (base, old):
@@ -191,7 +192,7 @@ def test_every_condition_is_a_valid_config_that_changes_what_it_names():
         assert physics(study.condition_config(b, "iter4_torque1.0")) == (4, 8, 1.0, "default")
         two = study.condition_config(b, "samples2")
         assert physics(two) == (4, 8, 1.0, "default") and two.fitness.samples == 2
-    assert physics(base) == (4, 8, 1.0, "float32") and study.condition_config(base, "default") == base
+    assert physics(base) == (4, 4, 1.0, "float32") and study.condition_config(base, "default") == base
 
 
 def test_the_physics_conditions_give_the_physics_their_kept_study_runs_had():
