@@ -484,6 +484,25 @@ def test_cache_read_times_the_largest_entries_as_jax_stores_them(tmp_path, capsy
     assert "not a folder" in capsys.readouterr().err
 
 
+def test_thunk_probe_loads_back_what_it_compiled_and_reports_an_option_xla_does_not_take(tmp_path, capsys):
+    """``benchmarks/thunk_probe.py``: each variant serialized, loaded back and run to the same numbers, with
+    its compile and load times; a compile option this XLA does not know comes back as that variant's error
+    (the GPU machine's jaxlib 0.11.2), not as a crash; bad input refused."""
+    spec = importlib.util.spec_from_file_location("thunk_probe", os.path.join("benchmarks", "thunk_probe.py"))
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    out = mod.main(["--ops", "4", "--json", str(tmp_path / "p.json")])
+    assert json.loads((tmp_path / "p.json").read_text()) == out and out["ops"] == 4
+    for name in ("default", "default_again"):
+        assert out[name]["same"] and len(out[name]["load_s"]) == 3 and out[name]["bytes"] > 0
+    assert out["thunks"].get("same") or "error" in out["thunks"]  # jaxlib 0.10.2 here takes it
+    mod.OPTION = "xla_no_such_option_at_all"
+    assert "error" in mod.probe(ops=2, loads=1)["thunks"]
+    with pytest.raises(SystemExit):
+        mod.main(["--ops", "0"])
+    assert "--ops 0: allowed 1 or more" in capsys.readouterr().err
+
+
 def test_the_prefetch_is_on_on_a_gpu_unless_asked_otherwise_and_a_bad_setting_is_refused(monkeypatch, tmp_path):
     """``MJX_HEXAPOD_PREFETCH``: 1 on, 0 off, unset on a GPU only (faster on one H100 in four looks, slower
     on this CPU: docs/performance.md); anything else is refused by name, before a run folder is made."""
