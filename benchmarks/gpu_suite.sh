@@ -276,8 +276,8 @@ compile)
   # REPS="first_prefetch first repeat_prefetch repeat" (EXPORTS=1): the same runs in another order, for a
   # second look (each repeat must come after the first run of its cache folder)
   # TAG=NAME: the runs' files are OUT/compileNAME_*, their cache folders /tmp/jax-cache-compileNAME*, so that
-  # runs under other XLA_FLAGS can follow in the same call, e.g. (target 5: a read that keeps XLA's thunks)
-  #   TAG=_thunks XLA_FLAGS=--xla_gpu_experimental_aot_compiled_thunks=true EXPORTS=1 REPS="first repeat" ...
+  # runs under other XLA_FLAGS can follow in the same call, e.g. TAG=_flag XLA_FLAGS=... EXPORTS=1 REPS="first
+  # repeat" (the XLA of jaxlib 0.11.2 aborts on --xla_gpu_experimental_aot_compiled_thunks: docs/performance.md)
   tag=${TAG:-}
   for ex in ${EXPORTS:-0 1}; do
     reps="first repeat"; [ "$ex" = 1 ] && reps=${REPS:-first repeat repeat_prefetch first_prefetch}
