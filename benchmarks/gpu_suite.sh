@@ -14,7 +14,7 @@
 #                                                  and with traces kept a repeat and a first run with the
 #                                                  prefetch threads on; EXPORTS=1: the traces-kept runs only;
 #                                                  then the largest cache entries' reads (cache_read.py)
-#   bash benchmarks/gpu_suite.sh physics OUT old|new [ARGS...]  # the fidelity issue's cost of the defaults'
+#   bash benchmarks/gpu_suite.sh physics OUT old|ls8|new [ARGS...]  # the fidelity issue's cost of the defaults'
 #                                                  physics: rollout throughput and the paper-shaped run
 #                                                  (protocol.py --generations 10 --target-generations 10
 #                                                  --block 5 ARGS: a compiled and a steady chunk a task) at the
@@ -146,11 +146,14 @@ study)
   tar czf "$out/study-run.tgz" -C "$(dirname "$run")" "$(basename "$run")" && ls -l "$out/study-run.tgz"
   ;;
 physics)
-  phys=${3:?physics: old (2 and 6 iterations, 3.0 N m, the defaults until 2026-12-22) or new (the defaults)}
+  # old: 2 and 6 iterations, 3.0 N m (the defaults until 2026-12-22); ls8: the defaults with 8 line-search
+  # iterations (as until 2026-12-24); new: the defaults
+  phys=${3:?physics: old, ls8 or new}
   case $phys in
     old) fields=(control.solver_iterations=2 control.ls_iterations=6 robot.max_torque=3.0) ;;
+    ls8) fields=(control.ls_iterations=8) ;;
     new) fields=() ;;
-    *) echo "physics must be old or new, not '$phys'"; exit 2 ;;
+    *) echo "physics must be old, ls8 or new, not '$phys'"; exit 2 ;;
   esac
   # the same fields for rollout.py (--set FIELD=VALUE ...) and for protocol.py (--FIELD VALUE ...)
   rset=(); pset=()
