@@ -33,10 +33,10 @@ def program(ops: int):
     return f
 
 
-def probe(ops: int = 400, loads: int = 3) -> dict:
+def probe(ops: int = 400, loads: int = 3, option: str = OPTION) -> dict:
     f, x = program(ops), jnp.ones((64, 64))
     out = {"backend": jax.default_backend(), "jax": jax.__version__, "ops": ops}
-    for name, options in (("default", None), ("thunks", {OPTION: True}), ("default_again", None)):
+    for name, options in (("default", None), ("thunks", {option: True}), ("default_again", None)):
         t = time.perf_counter()
         try:
             compiled = jax.jit(f).lower(x).compile(options)

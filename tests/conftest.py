@@ -74,6 +74,17 @@ ROOT = os.path.abspath(os.path.join(os.path.dirname(__file__), ".."))
 SMOKE = ["--preset", "smoke", "--backend", "native", "--no-progress"]
 
 
+def load_benchmark(name: str):
+    """The module of ``benchmarks/NAME.py`` (the benchmarks are scripts, not a package)."""
+    import importlib.util
+
+    path = os.path.join(os.path.dirname(os.path.dirname(os.path.abspath(__file__))), "benchmarks", f"{name}.py")
+    spec = importlib.util.spec_from_file_location(name, path)
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    return mod
+
+
 def free_port() -> int:
     """A TCP port on 127.0.0.1 that nothing listens on now (a coordinator for test processes)."""
     import socket

@@ -8,6 +8,8 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
+from conftest import load_benchmark
+
 from mjx_hexapod import analysis, cli, evaluation, pipeline
 from mjx_hexapod import features as feat
 from mjx_hexapod.config import ConfigError, override
@@ -154,17 +156,6 @@ def test_the_features_kept_in_the_checkpoint_are_the_stored_ones(smoke_run, tmp_
     assert pipeline.Experiment(RunStore.open(bare), "native", progress=False).checkpointed_features() is None
 
 
-def _benchmark(name: str):
-    import importlib.util
-    from pathlib import Path
-
-    path = Path(__file__).resolve().parents[1] / "benchmarks" / f"{name}.py"
-    spec = importlib.util.spec_from_file_location(name, path)
-    mod = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(mod)
-    return mod
-
-
 def test_start_luck_spreads_are_the_per_start_records_of_the_robust_fitness(short_config):
     """``benchmarks/start_luck.py``: the mean of a gait's single-start records is its robust fitness over
     those starts (``task.evaluate`` with as many samples, same key), and the summary's numbers on hand-made
@@ -172,7 +163,7 @@ def test_start_luck_spreads_are_the_per_start_records_of_the_robust_fitness(shor
     from mjx_hexapod.gaits import tripod_gait
     from mjx_hexapod.task import HexapodTask
 
-    mod = _benchmark("start_luck")
+    mod = load_benchmark("start_luck")
     task = HexapodTask("flat", 0, short_config, "native")
     one = tripod_gait(short_config)
     gaits = jax.tree.map(lambda a: jnp.stack([a, a]), one)
@@ -247,7 +238,7 @@ def test_validation_choice_benchmark_makes_the_validations_choice(smoke_run):
     res = json.loads((out / "results.json").read_text())
     exp = pipeline.Experiment(RunStore.open(out), "native", progress=False)
     exp.load_final()
-    cmp = _benchmark("validation_choice").compare(exp, 2)
+    cmp = load_benchmark("validation_choice").compare(exp, 2)
     ranks = res["validation"]["target_transfer"]["rank"] + res["validation"]["target_scratch"]["rank"]
     assert cmp["choices"]["validation_mean"]["rank"] == ranks and cmp["choices"]["ga_best"]["rank"] == [0] * len(ranks)
     assert cmp["choices"]["ga_best"]["differs_from_validation"] == sum(x > 0 for x in ranks)
@@ -308,7 +299,7 @@ def test_fall_rate_benchmark_scores_every_run_alike(smoke_run, tmp_path):
     meta = json.loads((other / "config.json").read_text())
     meta["config"]["fitness"]["aggregate"] = "quantile"
     (other / "config.json").write_text(json.dumps(meta))
-    fr = _benchmark("fall_rate")
+    fr = load_benchmark("fall_rate")
     a, b = fr.score(out, 1, 1), fr.score(other, 1, 1)
     assert (a["aggregate_optimised"], b["aggregate_optimised"]) == ("mean", "quantile")
     assert a["backend"] == "native"
@@ -340,7 +331,7 @@ def test_fall_axes_on_hand_made_tumbles():
     past 30 degrees and the time from there to upside down; rollouts that did not fall are left out."""
     from scipy.spatial.transform import Rotation
 
-    fr = _benchmark("fall_rate")
+    fr = load_benchmark("fall_rate")
     frames = 21  # 0.05 s apart; the tumble starts at frame 5 and turns 180 degrees by frame 15
 
     def tumble(yaw, axis, sign):
@@ -366,7 +357,7 @@ def test_fall_axes_on_hand_made_tumbles():
 def test_near_falls_on_hand_made_tilts():
     """``fall_rate.near_falls``: rollouts that pitch to 55 or 70 degrees and come back count past the
     thresholds below their peak; a failed rollout (upside down) never counts, however far it tilted."""
-    fr = _benchmark("fall_rate")
+    fr = load_benchmark("fall_rate")
     frames = 9
 
     def pitch(peak):  # up to the peak at frame 4 and back, about the torso's y axis
@@ -387,7 +378,7 @@ def test_near_falls_on_hand_made_tilts():
 def test_fall_rate_compares_runs_gait_by_gait_with_the_exact_test(tmp_path, monkeypatch, capsys):
     """``benchmarks/fall_rate.py`` on kept JSON rows: per-gait fall rates and fitness paired gait by gait, the
     exact Wilcoxon p of hand-made rows (5 pairs, all one way: 2 / 2^5), and gaits that do not pair refused."""
-    fr = _benchmark("fall_rate")
+    fr = load_benchmark("fall_rate")
 
     def row(name, failed, means, rollouts=8):
         groups, at = {}, 0
@@ -463,7 +454,7 @@ def test_fall_rate_says_whether_gaits_fall_on_the_same_starts():
     gaits there (far above the independent placement's mean, smallest p the permutations allow); gaits
     falling on starts of their own give no pair; the exact expectation is the permutations' mean, and falls
     are moved only within their terrain's block of starts."""
-    fr = _benchmark("fall_rate")
+    fr = load_benchmark("fall_rate")
     together = np.zeros((6, 20), bool)
     together[:, 3] = True
     s = fr.shared_starts(together, permutations=2000)
@@ -499,7 +490,7 @@ def test_fidelity_benchmark_looks_at_a_run_folder_and_keeps_its_stage_timings(sm
     path = tmp_path / "look.json"
     monkeypatch.setattr(sys, "argv", ["fidelity.py", str(out), "--backend", "native", "--starts", "1",
                                       "--json", str(path)])
-    assert _benchmark("fidelity").main() == 0
+    assert load_benchmark("fidelity").main() == 0
     look = json.loads(path.read_text())
     assert sorted(p.name for p in out.iterdir()) == before  # the run folder is read, never written
     fid = look["fidelity"]
@@ -545,7 +536,7 @@ def test_the_fidelity_bars_on_hand_made_checks(tmp_path, capsys, monkeypatch):
     (study / "default").mkdir(parents=True)
     (study / "study.json").write_text(json.dumps({"conditions": {"default": {"folder": "default"}}}))
     (study / "default" / "results.json").write_text(json.dumps({"fidelity": fid}))
-    fidelity_bars = _benchmark("fidelity_bars")
+    fidelity_bars = load_benchmark("fidelity_bars")
     monkeypatch.setattr(sys, "argv", ["fidelity_bars.py", str(study), "--json", str(tmp_path / "bars.json")])
     fidelity_bars.main()
     text = capsys.readouterr().out
@@ -557,7 +548,7 @@ def test_the_fidelity_bars_on_hand_made_checks(tmp_path, capsys, monkeypatch):
 def test_protocol_benchmark_splits_the_evaluation_and_sums_target_6():
     """Hand-made timings: the evaluation's parts are kept, other stages are not, and target 6 is the
     unseen-terrain look plus the report; without either it is None."""
-    protocol = _benchmark("protocol")
+    protocol = load_benchmark("protocol")
     timings = {"source_s": 90.0, "validation_s": 5.0, "initial_check_s": 2.0, "fidelity_same_starts_s": 3.0,
                "fidelity_unseen_terrains_s": 4.25, "evaluation_s": 14.25, "report_s": 2.5, "total_s": 200.0}
     parts = protocol.evaluation_parts(timings)

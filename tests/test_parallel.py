@@ -1,6 +1,5 @@
 """The runs axis sharded over 4 forced CPU devices gives the same runs as one device; layering of the modules."""
 
-import importlib.util
 import json
 import os
 import subprocess
@@ -10,7 +9,7 @@ from pathlib import Path
 
 import pytest
 
-from conftest import free_port
+from conftest import free_port, load_benchmark
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -464,9 +463,7 @@ def test_cache_read_times_the_largest_entries_as_jax_stores_them(tmp_path, capsy
     (its own ``compress_executable``), with the program's name, the sizes and the timings; bad input refused."""
     from jax._src import compilation_cache
 
-    spec = importlib.util.spec_from_file_location("cache_read", os.path.join("benchmarks", "cache_read.py"))
-    mod = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(mod)
+    mod = load_benchmark("cache_read")
     cache = tmp_path / "cache"
     cache.mkdir()
     for name, size in (("jit_chunk_stored-aa-cache", 3_000_000), ("jit__randint-bb-cache", 1_000)):
@@ -488,16 +485,13 @@ def test_thunk_probe_loads_back_what_it_compiled_and_reports_an_option_xla_does_
     """``benchmarks/thunk_probe.py``: each variant serialized, loaded back and run to the same numbers, with
     its compile and load times; a compile option this XLA does not know comes back as that variant's error
     (the GPU machine's jaxlib 0.11.2), not as a crash; bad input refused."""
-    spec = importlib.util.spec_from_file_location("thunk_probe", os.path.join("benchmarks", "thunk_probe.py"))
-    mod = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(mod)
+    mod = load_benchmark("thunk_probe")
     out = mod.main(["--ops", "4", "--json", str(tmp_path / "p.json")])
     assert json.loads((tmp_path / "p.json").read_text()) == out and out["ops"] == 4
     for name in ("default", "default_again"):
         assert out[name]["same"] and len(out[name]["load_s"]) == 3 and out[name]["bytes"] > 0
     assert out["thunks"].get("same") or "error" in out["thunks"]  # jaxlib 0.10.2 here takes it
-    mod.OPTION = "xla_no_such_option_at_all"
-    assert "error" in mod.probe(ops=2, loads=1)["thunks"]
+    assert "error" in mod.probe(ops=2, loads=1, option="xla_no_such_option_at_all")["thunks"]
     with pytest.raises(SystemExit):
         mod.main(["--ops", "0"])
     assert "--ops 0: allowed 1 or more" in capsys.readouterr().err
