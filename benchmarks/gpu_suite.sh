@@ -278,25 +278,21 @@ compile)
   # (kept as *_results.json) show what the run waited for.
   # REPS="first_prefetch first repeat_prefetch repeat" (EXPORTS=1): the same runs in another order, for a
   # second look (each repeat must come after the first run of its cache folder)
-  # TAG=NAME: the runs' files are OUT/compileNAME_*, their cache folders /tmp/jax-cache-compileNAME*, so that
-  # runs under other XLA_FLAGS can follow in the same call, e.g. TAG=_flag XLA_FLAGS=... EXPORTS=1 REPS="first
-  # repeat" (the XLA of jaxlib 0.11.2 aborts on --xla_gpu_experimental_aot_compiled_thunks: docs/performance.md)
-  tag=${TAG:-}
   for ex in ${EXPORTS:-0 1}; do
     reps="first repeat"; [ "$ex" = 1 ] && reps=${REPS:-first repeat repeat_prefetch first_prefetch}
     for rep in $reps; do
       pf=0; [ "${rep#*_}" = prefetch ] && pf=1
-      cache=/tmp/jax-cache-compile$tag; [ "$rep" = first_prefetch ] && cache=/tmp/jax-cache-compile$tag-prefetch
+      cache=/tmp/jax-cache-compile; [ "$rep" = first_prefetch ] && cache=/tmp/jax-cache-compile-prefetch
       MJX_HEXAPOD_CACHE=$cache MJX_HEXAPOD_EXPORT=$ex MJX_HEXAPOD_PREFETCH=$pf python benchmarks/compile_time.py \
-        --json "$out/compile${tag}_export${ex}_$rep.json" -- \
+        --json "$out/compile_export${ex}_$rep.json" -- \
         --preset paper --generations 2 --target-generations 2 --block 2 --backend mjx --experiment.video false \
         --experiment.fidelity false --experiment.generalisation_terrains 0 --no-progress \
-        --out "/tmp/compile$tag-$ex-$rep" "${@:3}" 2>&1 | tail -7
-      cp "/tmp/compile$tag-$ex-$rep/results.json" "$out/compile${tag}_export${ex}_${rep}_results.json" 2>/dev/null
+        --out "/tmp/compile-$ex-$rep" "${@:3}" 2>&1 | tail -7
+      cp "/tmp/compile-$ex-$rep/results.json" "$out/compile_export${ex}_${rep}_results.json" 2>/dev/null
     done
   done
   # the cache reads' file read and decompression, for the largest entries (the rest of a read_s is deserializing)
-  python benchmarks/cache_read.py /tmp/jax-cache-compile$tag --json "$out/cache_read$tag.json"
+  python benchmarks/cache_read.py /tmp/jax-cache-compile --json "$out/cache_read.json"
   ;;
 baselines)
   timeout -k 10 "${STOP_AFTER:-100000}" \
