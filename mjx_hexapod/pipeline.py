@@ -215,8 +215,9 @@ def check_processes(config: Config, backend: str, tasks, shared_scratch: bool = 
 def prefetch_wanted() -> bool:
     """Whether :meth:`Experiment.prefetch` runs: ``MJX_HEXAPOD_PREFETCH=1`` on, ``0`` off, unset on where JAX's
     default backend is a GPU and off elsewhere. On one H100, whose host cores are free while the device
-    works, the threads took 7-11 s off a paper-shaped repeat in four looks (the compilation the run waited
-    for 4.3-4.5 s instead of 11.8-12.7 s in three of them) and 48 s off a first run in one
+    works, the threads took 10.1 s off a paper-shaped repeat in a first look and 7.8 s on average in three
+    more, alternated (the compilation the run waited for 4.3-4.5 s instead of 11.8-12.7 s), and 48 s off a
+    first run in one look
     (docs/performance.md, "Making the programs ready in threads"); on a 2-core CPU they take the cores the
     simulation and each other's compilations run on (a first smoke run slower, a repeat no faster)."""
     wanted = os.environ.get("MJX_HEXAPOD_PREFETCH", "")
