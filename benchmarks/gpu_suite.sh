@@ -37,6 +37,15 @@
 #   bash benchmarks/gpu_suite.sh line-search OUT  # the fidelity issue's line-search cap on MJX: the validated gaits
 #                                                  of iter4_torque1.0 and samples2 at 8 and 4 iterations, against
 #                                                  their native fall_rate64.json
+#   bash benchmarks/gpu_suite.sh warp-stage OUT  # first of two calls on one warm machine: keeps the first part of
+#                                                  warp-lang (.warp-a/, carried) under /tmp/warp-parts
+#   bash benchmarks/gpu_suite.sh warp OUT [COND...]  # the speed issue's MuJoCo Warp lever (control.mjx_impl="warp")
+#                                                  against the JAX implementation, same card, same command:
+#                                                  rollout throughput flat 16,384 and rough 4,096, each impl; then
+#                                                  each COND's validated gaits on MuJoCo Warp from its native
+#                                                  fall_rate64.json's starts (default: iter4_torque1.0). Needs
+#                                                  .warp-b/ carried (warp-lang's second part; docs/gpu.md, "MuJoCo
+#                                                  Warp") and warp-stage run just before on the same machine
 #   bash benchmarks/gpu_suite.sh fidelity-ab OUT  # the fidelity check of one paper-shaped run (1 + 1 generations),
 #                                                  timed with .baseline-eval/ (`git archive 835e174`: before the
 #                                                  packed same-starts look) and with this version, cache off
@@ -62,7 +71,7 @@
 # Every step prints as it goes and writes JSON under OUT; nvidia-smi samples the GPU every 0.5 s.
 # A device call brings back at most 8 files: where a mode leaves more, they come back packed in OUT/outputs.tgz.
 set -uo pipefail
-mode=${1:?mode: bench | paper | study | compile | baselines | fidelity-ab | report-ab | physics | precision | xla-flags | line-search}
+mode=${1:?mode: bench | paper | study | compile | baselines | fidelity-ab | report-ab | physics | precision | xla-flags | line-search | warp-stage | warp}
 out=${2:?output folder}
 mkdir -p "$out"
 python -m pip install -q --no-index --no-deps .wheels/*.whl 2>&1 | tail -1
@@ -219,6 +228,32 @@ xla-flags)
       env "${xenv[@]}" python benchmarks/rollout.py --batches 480 2400 16384 --native-batches \
         --terrains $t --repeats 3 ${sets:+--set $sets} --json "$out/${name}_$t.json" 2>&1 | grep -v "^Failed to import"
     done
+  done
+  ;;
+warp-stage)
+  mkdir -p /tmp/warp-parts && cp .warp-a/* /tmp/warp-parts/ && ls -l /tmp/warp-parts
+  ;;
+warp)
+  conds=("${@:3}"); [ ${#conds[@]} -eq 0 ] && conds=(iter4_torque1.0)
+  cp .warp-b/* /tmp/warp-parts/ 2>/dev/null
+  cat /tmp/warp-parts/part* > /tmp/warp.tar.xz && sha256sum /tmp/warp.tar.xz
+  mkdir -p /tmp/warp-site && tar xJf /tmp/warp.tar.xz -C /tmp/warp-site || { echo "no warp-lang here"; exit 1; }
+  export PYTHONPATH=$PWD:/tmp/warp-site
+  python -c "import warp; warp.init(); from mujoco.mjx import warp as w; print('mujoco_warp', w.mujoco_warp is not None)"
+  # JAX takes 75% of the card by default; MuJoCo Warp allocates beside it
+  export XLA_PYTHON_CLIENT_MEM_FRACTION=0.6
+  for spec in "flat 16384" "rough 4096"; do
+    set -- $spec
+    for impl in jax warp; do
+      t=$SECONDS
+      timeout -k 5 240 python benchmarks/rollout.py --batches "$2" --native-batches --terrains "$1" --repeats 3 \
+        --set "control.mjx_impl=\"$impl\"" --json "$out/rollout_$1_$impl.json" > "$out/rollout_$1_$impl.log" 2>&1
+      echo "$1 $2 $impl: exit $? $((SECONDS - t)) s"; grep "^| mjx" "$out/rollout_$1_$impl.log"
+    done
+  done
+  for c in "${conds[@]}"; do
+    unpack_condition "$c" || exit 1
+    mjx_fall_rate "$c" warp '{"control.mjx_impl": "warp"}'
   done
   ;;
 line-search)

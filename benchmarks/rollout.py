@@ -83,7 +83,8 @@ def profile(terrain_name, batch, config, repeats=5):
     d = jax.vmap(lambda q: mjx.make_data(mx).replace(qpos=q))(qpos)
     if ground.table is not None:
         d = jax.vmap(lambda x: mjx.kinematics(mx, x))(d)
-    place = (lambda x: rollout._place_proxies(mx, ground, x, config)) if ground.table is not None else (lambda x: mx)
+    # the JAX implementation's parts (the profile reads its modules): placing the proxies changes the model only
+    place = (lambda x: rollout._place_proxies(mx, ground, x, config)[0]) if ground.table is not None else (lambda x: mx)
     step = jax.jit(jax.vmap(lambda x: mjx.step(place(x), x)))
     with rollout.matmul_precision(config):  # the parts are traced (and jitted) below, at their first call
         return _profile_parts(d, step, place, repeats)

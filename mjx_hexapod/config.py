@@ -18,6 +18,7 @@ from typing import Any, Mapping
 
 # control.matmul_precision: the names jax.default_matmul_precision takes ("default": leave JAX's own)
 MATMUL_PRECISIONS = ("default", "tensorfloat32", "float32")
+MJX_IMPLS = ("jax", "warp")
 
 
 class ConfigError(ValueError):
@@ -91,6 +92,9 @@ class ControlConfig:
                                          "TensorFloat-32 tensor cores on NVIDIA GPUs since Ampere, float32 on "
                                          "a CPU; what every run saved before 2026-12-23 used); the native "
                                          "backend is float64 whatever it says")
+    mjx_impl: str = F("jax", "implementation of the mjx backend: 'jax' (MJX in JAX) or 'warp' (MuJoCo Warp "
+                             "through MJX, NVIDIA GPUs; needs the warp-lang package: pip install "
+                             "'mjx_hexapod[warp]'); docs/performance.md, 'MuJoCo Warp'")
     timing: str = F("posture", "'posture': every posture lasts posture_duration (the cycle grows with n); "
                                "'cycle': the cycle lasts cycle_period whatever n")
     posture_duration: float = F(0.2, "time to reach one posture [s] (timing 'posture')")
@@ -406,6 +410,7 @@ def validate(c: Config) -> Config:
     _check(1 <= k.ls_iterations <= 100, "control.ls_iterations", k.ls_iterations, "1..100")
     _check(k.matmul_precision in MATMUL_PRECISIONS, "control.matmul_precision", k.matmul_precision,
            " or ".join(repr(v) for v in MATMUL_PRECISIONS))
+    _check(k.mjx_impl in MJX_IMPLS, "control.mjx_impl", k.mjx_impl, " or ".join(repr(v) for v in MJX_IMPLS))
     _check(k.timing in ("posture", "cycle"), "control.timing", k.timing, "'posture' or 'cycle'")
     _check(k.posture_duration >= k.timestep, "control.posture_duration", k.posture_duration,
            f">= control.timestep ({k.timestep})")

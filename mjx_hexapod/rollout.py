@@ -38,7 +38,7 @@ import numpy as np
 from mujoco import rollout as mj_rollout
 
 from mjx_hexapod import constants, terrain as terrain_mod
-from mjx_hexapod.config import DEFAULT, Config
+from mjx_hexapod.config import DEFAULT, Config, ConfigError
 from mjx_hexapod.genome import Chromosome, control_schedule, joint_targets
 
 with contextlib.redirect_stdout(io.StringIO()):  # MJX prints "Failed to import warp" when the optional backend is absent
@@ -136,36 +136,76 @@ class Ground:
     table: terrain_mod.BlockTable | None
     colliders: jax.Array
     proxies: jax.Array
+    data0: object = None  # MJX Data to start from, made from the MjModel (MuJoCo Warp's must be); None: made in the trace
 
 
-def put_model(model: mujoco.MjModel):
-    """The MJX (JAX implementation) copy of ``model``, on this process's first device (``put_model``'s
-    default, ``jax.devices()[0]``, is process 0's where several processes run)."""
-    return mjx.put_model(model, device=jax.local_devices()[0], impl="jax")
+def warp_available() -> bool:
+    """Whether MJX's MuJoCo Warp implementation can be used here (the ``warp-lang`` package imports)."""
+    return mjx.warp.warp is not None and mjx.warp.mujoco_warp is not None
 
 
-def ground_for(model: mujoco.MjModel, table: terrain_mod.BlockTable | None) -> Ground:
+def put_model(model: mujoco.MjModel, impl: str = "jax"):
+    """The MJX copy of ``model`` in implementation ``impl`` (``control.mjx_impl``: "jax" or "warp"), on this
+    process's first device (``put_model``'s default, ``jax.devices()[0]``, is process 0's where several
+    processes run)."""
+    if impl == "warp" and not warp_available():
+        raise ConfigError("control.mjx_impl='warp' needs the warp-lang package (pip install 'mjx_hexapod[warp]'); "
+                          "allowed without it: 'jax'")
+    with contextlib.redirect_stdout(io.StringIO()):  # Warp prints its banner on first use
+        mx = mjx.put_model(model, device=jax.local_devices()[0], impl=impl)
+    if impl == "warp":
+        # MuJoCo Warp prints "solver iterations limit reached" from the device at every step that used all of
+        # them (most steps at 4 iterations); neither the JAX implementation nor native MuJoCo says so either.
+        mx = mx.replace(opt=mx.opt.replace(_impl=mx.opt._impl.replace(warn_overflow=0)))
+    return mx
+
+
+def ground_for(model: mujoco.MjModel, table: terrain_mod.BlockTable | None, impl: str = "jax") -> Ground:
     ids = lambda names: jnp.asarray([mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_GEOM, n) for n in names], jnp.int32)
-    return Ground(table, ids(constants.COLLIDERS), ids(constants.PROXY_GEOMS) if table is not None else ids(()))
+    data0 = None
+    if impl == "warp":
+        with contextlib.redirect_stdout(io.StringIO()):
+            data0 = mjx.make_data(model, device=jax.local_devices()[0], impl="warp")
+    return Ground(table, ids(constants.COLLIDERS), ids(constants.PROXY_GEOMS) if table is not None else ids(()),
+                  data0)
 
 
 def _place_proxies(mx, ground: Ground, d, config: Config):
+    """The model and data of the next physics step with each proxy on the block under its collider."""
     pos, quat, half = terrain_mod.window_blocks(ground.table, d.geom_xpos[ground.colliders, :2], config)
     p = ground.proxies
-    return mx.replace(geom_pos=mx.geom_pos.at[p].set(pos), geom_quat=mx.geom_quat.at[p].set(quat),
-                      geom_size=mx.geom_size.at[p].set(half))
+    mx = mx.replace(geom_pos=mx.geom_pos.at[p].set(pos), geom_quat=mx.geom_quat.at[p].set(quat),
+                    geom_size=mx.geom_size.at[p].set(half))
+    if mx.impl == mjx.Impl.WARP:
+        # MuJoCo Warp places a geom of the world body once, in make_data, and never again (its kinematics
+        # skips them): the proxies' world poses go into the data here. Its broadphase culls pairs by each
+        # geom's bounding sphere and box, which the model computed for the proxies' placeholder size.
+        # (The JAX implementation computes the poses from geom_pos and reads neither bound for these
+        # pairs: its programs stay as they were.)
+        mx = mx.replace(geom_rbound=mx.geom_rbound.at[p].set(jnp.linalg.norm(half, axis=-1)),
+                        geom_aabb=mx.geom_aabb.at[p].set(jnp.stack([jnp.zeros_like(half), half], 1)))
+        mat = jax.vmap(_quat_to_mat)(quat)
+        d = d.replace(geom_xpos=d.geom_xpos.at[p].set(pos), geom_xmat=d.geom_xmat.at[p].set(mat))
+    return mx, d
+
+
+def _quat_to_mat(q):
+    w, x, y, z = q[0], q[1], q[2], q[3]
+    return jnp.array([[1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)],
+                      [2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)],
+                      [2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)]])
 
 
 def _mjx_rollout_one(mx, ground: Ground, chromosome: Chromosome, qpos0, config: Config, record_qpos: bool):
     settle, rec = config.settle_steps, config.control.record_every
-    data = mjx.make_data(mx).replace(qpos=qpos0)
+    data = (mjx.make_data(mx) if ground.data0 is None else ground.data0).replace(qpos=qpos0)
     window = ground.table is not None
     if window:
         data = mjx.kinematics(mx, data)  # collider positions for the first placement
 
     def physics_step(carry, step):
         d, vmax, zmax, vzmax, bad = carry
-        m = _place_proxies(mx, ground, d, config) if window else mx
+        m, d = _place_proxies(mx, ground, d, config) if window else (mx, d)
         d = d.replace(ctrl=joint_targets(chromosome, step, config))
         d = mjx.step(m, d)
         speed = jnp.max(jnp.abs(d.qvel))

@@ -84,8 +84,10 @@ class HexapodTask:
 
                 _xla_guard.serialise_cpu_pool()
             mjx_model = robot.make_model(terrain, self.seed, config, window=window) if window else self.model
-            self.mx = rollout.put_model(mjx_model)
-            self.ground = rollout.ground_for(mjx_model, terrain_mod.block_table(self.seed, config) if window else None)
+            impl = config.control.mjx_impl
+            self.mx = rollout.put_model(mjx_model, impl)
+            self.ground = rollout.ground_for(mjx_model, terrain_mod.block_table(self.seed, config) if window else None,
+                                             impl)
         else:
             self._native = _Native(self.model, config)
 

@@ -38,7 +38,7 @@ def window_contacts(qpos, config=mh.DEFAULT):
     ground = rollout.ground_for(w, terrain.block_table(0, config))
     dx = mjx.make_data(mx).replace(qpos=jnp.asarray(qpos, jnp.float32))
     dx = mjx.kinematics(mx, dx)
-    placed = rollout._place_proxies(mx, ground, dx, config)
+    placed, dx = rollout._place_proxies(mx, ground, dx, config)
     return w, placed, jax.jit(mjx.forward)(placed, dx)._impl.contact
 
 

@@ -1,0 +1,45 @@
+"""``control.mjx_impl="warp"``: MuJoCo Warp through MJX, against native MuJoCo (the reference)."""
+
+import jax
+import numpy as np
+import pytest
+
+import mjx_hexapod as mh
+from mjx_hexapod import gaits, rollout, task as task_mod
+from mjx_hexapod.config import ConfigError, override
+
+pytestmark = pytest.mark.timeout(600)
+
+
+def test_the_implementation_is_validated_and_a_missing_warp_named(monkeypatch):
+    with pytest.raises(ConfigError, match=r"control\.mjx_impl.*'jax' or 'warp'"):
+        override(mh.DEFAULT, {"control.mjx_impl": "cuda"})
+    monkeypatch.setattr(rollout, "warp_available", lambda: False)
+    with pytest.raises(ConfigError, match=r"control\.mjx_impl='warp' needs the warp-lang package"):
+        task_mod.HexapodTask("flat", 0, override(mh.DEFAULT, {"control.mjx_impl": "warp"}), backend="mjx")
+
+
+def _torso_paths(terrain, config, impls):
+    """The tripod's torso path [R, 3] on each of ``impls`` ("native" or an MJX implementation)."""
+    chromosome = jax.tree.map(lambda x: np.asarray(x)[None], gaits.tripod_gait(config))
+    offsets = np.zeros((1, 3), np.float32)
+    out = {}
+    for impl in impls:
+        backend = "native" if impl == "native" else "mjx"
+        c = config if impl == "native" else override(config, {"control.mjx_impl": impl})
+        out[impl] = np.asarray(task_mod.HexapodTask(terrain, 0, c, backend=backend).rollout(chromosome, offsets).body_pos)[0]
+    return out
+
+
+@pytest.mark.skipif(not rollout.warp_available(), reason="warp-lang is not installed (pip install 'mjx_hexapod[warp]')")
+def test_warp_walks_the_tripod_as_native_mujoco_does_on_both_terrains():
+    # One second of the tripod's walk: on the blocks MuJoCo Warp follows native MuJoCo to 0.5 mm (this
+    # CPU), closer than the JAX implementation (11 mm); on flat ground to 6 mm. Before the proxies' world
+    # poses went into Warp's data it walked on the blocks as on flat ground, 9 cm off by the second.
+    config = override(mh.DEFAULT, {"control.episode_time": 1.0})
+    rough = _torso_paths("rough", config, ("native", "warp"))
+    flat = _torso_paths("flat", config, ("native", "warp"))
+    assert np.abs(rough["warp"] - rough["native"]).max() < 0.005
+    assert np.abs(flat["warp"] - flat["native"]).max() < 0.015
+    # the blocks are felt: the walk on them is not the walk on flat ground
+    assert np.abs(rough["warp"][:, :2] - flat["warp"][:, :2]).max() > 0.03
