@@ -155,8 +155,11 @@ def put_model(model: mujoco.MjModel, impl: str = "jax"):
         mx = mjx.put_model(model, device=jax.local_devices()[0], impl=impl)
     if impl == "warp":
         # MuJoCo Warp prints "solver iterations limit reached" from the device at every step that used all of
-        # them (most steps at 4 iterations); neither the JAX implementation nor native MuJoCo says so either.
-        mx = mx.replace(opt=mx.opt.replace(_impl=mx.opt._impl.replace(warn_overflow=0)))
+        # them (most steps at 4 iterations), as neither the JAX implementation nor native MuJoCo does; its
+        # warnings of dropped contacts or constraint rows stay on.
+        overflow = mjx.warp.mujoco_warp.OverflowType
+        quiet = mx.opt._impl.warn_overflow & ~int(overflow.ITERATIONS | overflow.LS_ITERATIONS)
+        mx = mx.replace(opt=mx.opt.replace(_impl=mx.opt._impl.replace(warn_overflow=quiet)))
     return mx
 
 
@@ -164,8 +167,12 @@ def ground_for(model: mujoco.MjModel, table: terrain_mod.BlockTable | None, impl
     ids = lambda names: jnp.asarray([mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_GEOM, n) for n in names], jnp.int32)
     data0 = None
     if impl == "warp":
+        # room for every contact and constraint row the JAX implementation allots (it allots all that can
+        # occur): Warp's defaults (48 contacts, 64 rows a world) would drop rows of a robot on its belly
+        like = mjx.make_data(model, impl="jax")._impl
         with contextlib.redirect_stdout(io.StringIO()):
-            data0 = mjx.make_data(model, device=jax.local_devices()[0], impl="warp")
+            data0 = mjx.make_data(model, device=jax.local_devices()[0], impl="warp",
+                                  naconmax=max(48, int(like.ncon)), njmax=max(64, int(like.nefc)))
     return Ground(table, ids(constants.COLLIDERS), ids(constants.PROXY_GEOMS) if table is not None else ids(()),
                   data0)
 
