@@ -167,12 +167,13 @@ def ground_for(model: mujoco.MjModel, table: terrain_mod.BlockTable | None, impl
     ids = lambda names: jnp.asarray([mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_GEOM, n) for n in names], jnp.int32)
     data0 = None
     if impl == "warp":
-        # room for every contact and constraint row the JAX implementation allots (it allots all that can
-        # occur): Warp's defaults (48 contacts, 64 rows a world) would drop rows of a robot on its belly
+        # one world's data with room for every contact and constraint row the JAX implementation allots
+        # (all that can occur): Warp's defaults (64 rows a world) would drop rows of a robot on its belly.
+        # Warp keeps the contacts of all worlds in one buffer: rollout_mjx sizes it for the worlds of a call.
         like = mjx.make_data(model, impl="jax")._impl
         with contextlib.redirect_stdout(io.StringIO()):
             data0 = mjx.make_data(model, device=jax.local_devices()[0], impl="warp",
-                                  naconmax=max(48, int(like.ncon)), njmax=max(64, int(like.nefc)))
+                                  naconmax=int(like.ncon), njmax=max(64, int(like.nefc)))
     return Ground(table, ids(constants.COLLIDERS), ids(constants.PROXY_GEOMS) if table is not None else ids(()),
                   data0)
 
@@ -264,8 +265,36 @@ def rollout_mjx(mx, ground: Ground, chromosomes: Chromosome, qpos: jax.Array, co
     The model and the ground are arguments, so callers under ``jit`` pass them
     in as arrays and the compiled program is shared by every terrain seed.
     """
+    if ground.data0 is not None:
+        ground = dataclasses.replace(ground, data0=_warp_data_for(ground.data0, _worlds(qpos)))
     with matmul_precision(config):
         return jax.vmap(lambda c, q: _mjx_rollout_one(mx, ground, c, q, config, record_qpos))(chromosomes, qpos)
+
+
+def _worlds(qpos) -> int:
+    """How many rollouts a call of ``rollout_mjx`` on ``qpos[B, nq]`` runs at once: B, times the size of
+    every ``vmap`` it is traced under (the pipeline maps its runs over it, the report its terrains), mapped
+    over ``qpos`` or not (MJX's Warp binding broadcasts the data to each)."""
+    from jax._src import core  # the one way to see the enclosing vmaps (JAX's trace stack)
+    from jax._src.interpreters import batching
+
+    n, trace = qpos.shape[0], core.trace_ctx.trace
+    while trace is not None:
+        if isinstance(trace, batching.BatchTrace):
+            n *= trace.axis_data.size
+        trace = getattr(trace, "parent_trace", None)
+    return int(n)
+
+
+def _warp_data_for(one_world, worlds: int):
+    """MuJoCo Warp start data whose contact buffer (shared by all worlds of a call) has one world's room
+    ``worlds`` times over."""
+    impl = one_world._impl
+    per_world = impl.naconmax
+    fields = {f.name: jnp.tile(getattr(impl, f.name), (worlds,) + (1,) * (getattr(impl, f.name).ndim - 1))
+              for f in dataclasses.fields(impl) if f.name.startswith("contact__")}
+    return one_world.replace(_impl=impl.replace(naconmax=per_world * worlds, naccdmax=impl.naccdmax * worlds,
+                                                **fields))
 
 
 def matmul_precision(config: Config):

@@ -43,3 +43,24 @@ def test_warp_walks_the_tripod_as_native_mujoco_does_on_both_terrains():
     assert np.abs(flat["warp"] - flat["native"]).max() < 0.015
     # the blocks are felt: the walk on them is not the walk on flat ground
     assert np.abs(rough["warp"][:, :2] - flat["warp"][:, :2]).max() > 0.03
+
+
+def test_the_worlds_of_a_call_count_the_enclosing_vmaps():
+    # Warp keeps the contacts of all worlds of a call in one buffer, sized from this count: the pipeline's
+    # vmap over runs multiplies the rollouts of one evaluation
+    seen = []
+
+    def inner(q):
+        seen.append(rollout._worlds(q))
+        return q.sum()
+
+    q = jax.numpy.ones((2, 3, 5, 7))
+    jax.jit(inner)(q[0, 0])
+    jax.vmap(inner)(q[0])
+    jax.vmap(jax.vmap(inner))(q)
+    jax.vmap(inner, in_axes=1)(q[0].transpose(1, 0, 2))
+    # a vmap that maps something else (the report's terrains: the model) multiplies the worlds too
+    jax.vmap(lambda t: inner(q[0, 0]) + t)(jax.numpy.ones(4))
+    jax.jit(jax.vmap(jax.vmap(lambda t, qq: inner(qq) + t, in_axes=(0, None)), in_axes=(None, 0)))(
+        jax.numpy.ones(4), q[0])
+    assert seen == [5, 15, 30, 15, 20, 60]
