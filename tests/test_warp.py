@@ -64,3 +64,14 @@ def test_the_worlds_of_a_call_count_the_enclosing_vmaps():
     jax.jit(jax.vmap(jax.vmap(lambda t, qq: inner(qq) + t, in_axes=(0, None)), in_axes=(None, 0)))(
         jax.numpy.ones(4), q[0])
     assert seen == [5, 15, 30, 15, 20, 60]
+
+
+@pytest.mark.skipif(not rollout.warp_available(), reason="warp-lang is not installed (pip install 'mjx_hexapod[warp]')")
+def test_no_prefetch_threads_on_warp(monkeypatch, tmp_path):
+    # Warp's JAX binding numbers each traced call from one unlocked counter: threads tracing at once could
+    # share it, so a Warp run makes its programs ready in its own thread, asked or not
+    from mjx_hexapod.pipeline import Experiment
+
+    monkeypatch.setenv("MJX_HEXAPOD_PREFETCH", "1")
+    exp = Experiment.create(tmp_path / "run", override(mh.DEFAULT, {"control.mjx_impl": "warp"}), backend="mjx")
+    assert exp.prefetch() == []
