@@ -242,9 +242,10 @@ warp)
   python -c "import warp; warp.init(); from mujoco.mjx import warp as w; print('mujoco_warp', w.mujoco_warp is not None)"
   # JAX takes 75% of the card by default; MuJoCo Warp allocates beside it
   export XLA_PYTHON_CLIENT_MEM_FRACTION=0.6
-  for spec in "flat 16384" "rough 4096"; do
+  # Warp first in each pair (a failure shows at once), the JAX baseline after it in the same command
+  for spec in "rough 4096" "flat 16384"; do
     set -- $spec
-    for impl in jax warp; do
+    for impl in warp jax; do
       t=$SECONDS
       timeout -k 5 240 python benchmarks/rollout.py --batches "$2" --native-batches --terrains "$1" --repeats 3 \
         --set "control.mjx_impl=\"$impl\"" --json "$out/rollout_$1_$impl.json" > "$out/rollout_$1_$impl.log" 2>&1
@@ -252,6 +253,7 @@ warp)
     done
   done
   for c in "${conds[@]}"; do
+    [ "$SECONDS" -gt "${FALL_RATE_BEFORE:-330}" ] && { echo "no time left for $c's fall rate"; break; }
     unpack_condition "$c" || exit 1
     mjx_fall_rate "$c" warp '{"control.mjx_impl": "warp"}'
   done
