@@ -48,7 +48,7 @@
 #                                                  Warp") and warp-stage run just before on the same machine;
 #                                                  FALL_RATE_BEFORE=S: the fall rates only if under S seconds
 #                                                  have passed (330; on one H200 the rollouts took 175 s, and
-#                                                  96 s with Warp's kernels compiled by an earlier process)
+#                                                  98 s with Warp's kernels compiled by an earlier process)
 #   bash benchmarks/gpu_suite.sh fidelity-ab OUT  # the fidelity check of one paper-shaped run (1 + 1 generations),
 #                                                  timed with .baseline-eval/ (`git archive 835e174`: before the
 #                                                  packed same-starts look) and with this version, cache off
