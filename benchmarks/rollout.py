@@ -138,6 +138,9 @@ def main():
     p.add_argument("--json", default=None, help="also write the rows to this file")
     a = p.parse_args()
     base = override(DEFAULT, {"control.episode_time": a.episode_time, "control.settle_time": 0.2, **parse_sets(a.set)})
+    if a.profile and base.control.mjx_impl != "jax":
+        p.error(f"--profile times the parts of the JAX implementation's step; control.mjx_impl="
+                f"{base.control.mjx_impl!r} runs its step as one call (allowed with --profile: 'jax')")
     rows = []
     print(f"device: {jax.devices()[0]}; settings: {parse_sets(a.set) or 'defaults'}; "
           f"XLA_FLAGS: {os.environ.get('XLA_FLAGS', '')!r}", flush=True)
