@@ -14,8 +14,9 @@
 #                                                  and with traces kept a repeat and a first run with the
 #                                                  prefetch threads on; EXPORTS=1: the traces-kept runs only;
 #                                                  then the largest cache entries' reads (cache_read.py)
-#   bash benchmarks/gpu_suite.sh physics OUT old|ls8|new [ARGS...]  # the fidelity issue's cost of the defaults'
-#                                                  physics: rollout throughput and the paper-shaped run
+#   bash benchmarks/gpu_suite.sh physics OUT old|ls8|new|warp [ARGS...]  # the fidelity issue's cost of the
+#                                                  defaults' physics (warp: the defaults on MuJoCo Warp, needs
+#                                                  warp-stage first, as `warp` does): rollout throughput and the paper-shaped run
 #                                                  (protocol.py --generations 10 --target-generations 10
 #                                                  --block 5 ARGS: a compiled and a steady chunk a task) at the
 #                                                  physics before 2026-12-22 (old: 2 and 6 iterations, 3.0 N m)
@@ -96,6 +97,18 @@ nvidia-smi --query-gpu=name,memory.total,driver_version --format=csv,noheader
 python -c "import jax, mujoco; print('jax', jax.__version__, 'mujoco', mujoco.__version__, jax.devices())"
 # a study condition's finished run, unpacked from the kept study under /tmp/precision (not runs/: a
 # runs/gpu-study-full of a few conditions would stop `study` mode from unpacking the whole study on a warm machine)
+# warp-lang from the parts warp-stage kept and .warp-b/ (docs/gpu.md, "MuJoCo Warp there"), once a machine
+warp_setup() {
+  if [ ! -d /tmp/warp-site/warp ]; then
+    cp .warp-b/* /tmp/warp-parts/ 2>/dev/null
+    cat /tmp/warp-parts/part* > /tmp/warp.tar.xz && sha256sum /tmp/warp.tar.xz
+    mkdir -p /tmp/warp-site && tar xJf /tmp/warp.tar.xz -C /tmp/warp-site || { echo "no warp-lang here"; return 1; }
+  fi
+  export PYTHONPATH=$PWD:/tmp/warp-site
+  # JAX takes 75% of the card by default; MuJoCo Warp allocates beside it
+  export XLA_PYTHON_CLIENT_MEM_FRACTION=0.6
+  python -c "import warp; warp.init(); from mujoco.mjx import warp as w; print('mujoco_warp', w.mujoco_warp is not None)"
+}
 unpack_condition() {
   mkdir -p /tmp/precision
   [ -d "/tmp/precision/gpu-study-full/$1" ] || tar xzf docs/data/gpu-study-full-run.tgz -C /tmp/precision \
@@ -165,12 +178,13 @@ physics)
     old) fields=(control.solver_iterations=2 control.ls_iterations=6 robot.max_torque=3.0) ;;
     ls8) fields=(control.ls_iterations=8) ;;
     new) fields=() ;;
-    *) echo "physics must be old, ls8 or new, not '$phys'"; exit 2 ;;
+    warp) fields=('control.mjx_impl="warp"'); warp_setup || exit 1 ;;
+    *) echo "physics must be old, ls8, new or warp, not '$phys'"; exit 2 ;;
   esac
-  # the same fields for rollout.py (--set FIELD=VALUE ...) and for protocol.py (--FIELD VALUE ...)
+  # the same fields for rollout.py (--set FIELD=VALUE, JSON values) and for protocol.py (--FIELD VALUE)
   rset=(); pset=()
   [ ${#fields[@]} -gt 0 ] && rset=(--set "${fields[@]}")
-  for f in "${fields[@]}"; do pset+=("--${f%%=*}" "${f#*=}"); done
+  for f in "${fields[@]}"; do v=${f#*=}; v=${v#\"}; pset+=("--${f%%=*}" "${v%\"}"); done
   # the speed issue's rollout figures: flat at batch 16,384, rough at 4,096
   python benchmarks/rollout.py --batches 16384 --native-batches --terrains flat --repeats 3 "${rset[@]}" \
     --json "$out/rollout_flat_$phys.json"
@@ -238,13 +252,7 @@ warp-stage)
   ;;
 warp)
   conds=("${@:3}"); [ ${#conds[@]} -eq 0 ] && conds=(iter4_torque1.0)
-  cp .warp-b/* /tmp/warp-parts/ 2>/dev/null
-  cat /tmp/warp-parts/part* > /tmp/warp.tar.xz && sha256sum /tmp/warp.tar.xz
-  mkdir -p /tmp/warp-site && tar xJf /tmp/warp.tar.xz -C /tmp/warp-site || { echo "no warp-lang here"; exit 1; }
-  export PYTHONPATH=$PWD:/tmp/warp-site
-  python -c "import warp; warp.init(); from mujoco.mjx import warp as w; print('mujoco_warp', w.mujoco_warp is not None)"
-  # JAX takes 75% of the card by default; MuJoCo Warp allocates beside it
-  export XLA_PYTHON_CLIENT_MEM_FRACTION=0.6
+  warp_setup || exit 1
   # Warp first in each pair (a failure shows at once), the JAX baseline after it in the same command
   for spec in "rough 4096" "flat 16384"; do
     set -- $spec
