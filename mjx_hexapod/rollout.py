@@ -30,6 +30,7 @@ import contextlib
 import dataclasses
 import io
 import os
+import warnings
 
 import jax
 import jax.numpy as jnp
@@ -275,14 +276,19 @@ def _worlds(qpos) -> int:
     """How many rollouts a call of ``rollout_mjx`` on ``qpos[B, nq]`` runs at once: B, times the size of
     every ``vmap`` it is traced under (the pipeline maps its runs over it, the report its terrains), mapped
     over ``qpos`` or not (MJX's Warp binding broadcasts the data to each)."""
-    from jax._src import core  # the one way to see the enclosing vmaps (JAX's trace stack)
-    from jax._src.interpreters import batching
+    n = qpos.shape[0]
+    try:
+        from jax._src import core  # the one way to see the enclosing vmaps (JAX's trace stack)
+        from jax._src.interpreters import batching
 
-    n, trace = qpos.shape[0], core.trace_ctx.trace
-    while trace is not None:
-        if isinstance(trace, batching.BatchTrace):
-            n *= trace.axis_data.size
-        trace = getattr(trace, "parent_trace", None)
+        trace = core.trace_ctx.trace
+        while trace is not None:
+            if isinstance(trace, batching.BatchTrace):
+                n *= trace.axis_data.size
+            trace = getattr(trace, "parent_trace", None)
+    except (ImportError, AttributeError) as err:  # another JAX's internals: Warp's overflow warnings will say so
+        warnings.warn(f"cannot count the vmaps around this rollout ({err!r}); MuJoCo Warp's contact buffer is "
+                      f"sized for {n} worlds", RuntimeWarning, stacklevel=2)
     return int(n)
 
 
