@@ -47,6 +47,7 @@
 #                                                  fall_rate64.json's starts (default: iter4_torque1.0). Needs
 #                                                  .warp-b/ carried (warp-lang's second part; docs/gpu.md, "MuJoCo
 #                                                  Warp") and warp-stage run just before on the same machine;
+#                                                  WARP_ALL=1: rough also with every block (no window);
 #                                                  FALL_RATE_BEFORE=S: the fall rates only if under S seconds
 #                                                  have passed (330; on one H200 the rollouts took 175 s, and
 #                                                  98 s with Warp's kernels compiled by an earlier process)
@@ -263,6 +264,16 @@ warp)
       echo "$1 $2 $impl: exit $? $((SECONDS - t)) s"; grep "^| mjx" "$out/rollout_$1_$impl.log"
     done
   done
+  # WARP_ALL=1: also every block a collider may touch, no window (terrain.mjx_collision all), each impl
+  if [ "${WARP_ALL:-0}" = 1 ]; then
+    for impl in warp jax; do
+      t=$SECONDS
+      timeout -k 5 240 python benchmarks/rollout.py --batches 4096 --native-batches --terrains rough --collision all \
+        --repeats 3 --set "control.mjx_impl=\"$impl\"" --json "$out/rollout_rough_all_$impl.json" \
+        > "$out/rollout_rough_all_$impl.log" 2>&1
+      echo "rough all 4096 $impl: exit $? $((SECONDS - t)) s"; grep "^| mjx" "$out/rollout_rough_all_$impl.log"
+    done
+  fi
   for c in "${conds[@]}"; do
     [ "$SECONDS" -gt "${FALL_RATE_BEFORE:-330}" ] && { echo "no time left for $c's fall rate"; break; }
     unpack_condition "$c" || exit 1
