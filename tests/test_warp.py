@@ -75,3 +75,12 @@ def test_no_prefetch_threads_on_warp(monkeypatch, tmp_path):
     monkeypatch.setenv("MJX_HEXAPOD_PREFETCH", "1")
     exp = Experiment.create(tmp_path / "run", override(mh.DEFAULT, {"control.mjx_impl": "warp"}), backend="mjx")
     assert exp.prefetch() == []
+
+
+@pytest.mark.skipif(not rollout.warp_available(), reason="warp-lang is not installed (pip install 'mjx_hexapod[warp]')")
+def test_warp_on_every_block_follows_native_mujoco():
+    # no window: every block a geom of the world (terrain.mjx_collision all), as native MuJoCo's model has
+    # them; 6.9e-4 m over one second on this CPU
+    config = override(mh.DEFAULT, {"control.episode_time": 1.0, "terrain.mjx_collision": "all"})
+    paths = _torso_paths("rough", config, ("native", "warp"))
+    assert np.abs(paths["warp"] - paths["native"]).max() < 0.005
