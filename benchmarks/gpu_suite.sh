@@ -254,26 +254,19 @@ warp-stage)
 warp)
   conds=("${@:3}"); [ ${#conds[@]} -eq 0 ] && conds=(iter4_torque1.0)
   warp_setup || exit 1
-  # Warp first in each pair (a failure shows at once), the JAX baseline after it in the same command
-  for spec in "rough 4096" "flat 16384"; do
-    set -- $spec
+  # Warp first in each pair (a failure shows at once), the JAX baseline after it in the same command;
+  # WARP_ALL=1: also every block a collider may touch, no window (terrain.mjx_collision all)
+  specs=("rough 4096 window rough" "flat 16384 window flat")
+  [ "${WARP_ALL:-0}" = 1 ] && specs+=("rough 4096 all rough_all")
+  for spec in "${specs[@]}"; do
+    set -- $spec  # terrain, batch, collision, file name
     for impl in warp jax; do
       t=$SECONDS
-      timeout -k 5 240 python benchmarks/rollout.py --batches "$2" --native-batches --terrains "$1" --repeats 3 \
-        --set "control.mjx_impl=\"$impl\"" --json "$out/rollout_$1_$impl.json" > "$out/rollout_$1_$impl.log" 2>&1
-      echo "$1 $2 $impl: exit $? $((SECONDS - t)) s"; grep "^| mjx" "$out/rollout_$1_$impl.log"
+      timeout -k 5 240 python benchmarks/rollout.py --batches "$2" --native-batches --terrains "$1" --collision "$3" \
+        --repeats 3 --set "control.mjx_impl=\"$impl\"" --json "$out/rollout_$4_$impl.json" > "$out/rollout_$4_$impl.log" 2>&1
+      echo "$4 $2 $impl: exit $? $((SECONDS - t)) s"; grep "^| mjx" "$out/rollout_$4_$impl.log"
     done
   done
-  # WARP_ALL=1: also every block a collider may touch, no window (terrain.mjx_collision all), each impl
-  if [ "${WARP_ALL:-0}" = 1 ]; then
-    for impl in warp jax; do
-      t=$SECONDS
-      timeout -k 5 240 python benchmarks/rollout.py --batches 4096 --native-batches --terrains rough --collision all \
-        --repeats 3 --set "control.mjx_impl=\"$impl\"" --json "$out/rollout_rough_all_$impl.json" \
-        > "$out/rollout_rough_all_$impl.log" 2>&1
-      echo "rough all 4096 $impl: exit $? $((SECONDS - t)) s"; grep "^| mjx" "$out/rollout_rough_all_$impl.log"
-    done
-  fi
   for c in "${conds[@]}"; do
     [ "$SECONDS" -gt "${FALL_RATE_BEFORE:-330}" ] && { echo "no time left for $c's fall rate"; break; }
     unpack_condition "$c" || exit 1

@@ -19,16 +19,23 @@ import numpy as np
 from mjx_hexapod import config as C, gaits, rollout, task as T
 
 
+def torso_paths(terrain: str, config, impls=("native", "jax", "warp")) -> dict:
+    """The tripod's torso path ``[R, 3]`` from the keyframe on each of ``impls`` ("native", or an MJX
+    implementation: ``control.mjx_impl``)."""
+    chromosome = jax.tree.map(lambda x: np.asarray(x)[None], gaits.tripod_gait(config))
+    offsets = np.zeros((1, 3), np.float32)
+    paths = {}
+    for impl in impls:
+        c = config if impl == "native" else C.override(config, {"control.mjx_impl": impl})
+        task = T.HexapodTask(terrain, 0, c, backend="native" if impl == "native" else "mjx")
+        paths[impl] = np.asarray(task.rollout(chromosome, offsets).body_pos)[0]
+    return paths
+
+
 def agreement(terrain: str, iterations: int, ls_iterations: int, seconds: float) -> dict:
     cfg = C.override(C.DEFAULT, {"control.episode_time": seconds, "control.solver_iterations": iterations,
                                  "control.ls_iterations": ls_iterations})
-    chromosome = jax.tree.map(lambda x: np.asarray(x)[None], gaits.tripod_gait(cfg))
-    offsets = np.zeros((1, 3), np.float32)
-    paths = {}
-    for impl in ("native", "jax", "warp"):
-        c = cfg if impl == "native" else C.override(cfg, {"control.mjx_impl": impl})
-        task = T.HexapodTask(terrain, 0, c, backend="native" if impl == "native" else "mjx")
-        paths[impl] = np.asarray(task.rollout(chromosome, offsets).body_pos)[0]
+    paths = torso_paths(terrain, cfg)
     return {impl: float(np.abs(paths[impl] - paths["native"]).max()) for impl in ("jax", "warp")}
 
 

@@ -44,6 +44,7 @@ from mjx_hexapod.genome import Chromosome, control_schedule, joint_targets
 
 with contextlib.redirect_stdout(io.StringIO()):  # MJX prints "Failed to import warp" when the optional backend is absent
     from mujoco import mjx
+    from mujoco.mjx._src import math as mjx_math  # the quaternion convention MJX itself uses
 
 BACKENDS = ("mjx", "native")
 
@@ -193,16 +194,9 @@ def _place_proxies(mx, ground: Ground, d, config: Config):
         # pairs: its programs stay as they were.)
         mx = mx.replace(geom_rbound=mx.geom_rbound.at[p].set(jnp.linalg.norm(half, axis=-1)),
                         geom_aabb=mx.geom_aabb.at[p].set(jnp.stack([jnp.zeros_like(half), half], 1)))
-        mat = jax.vmap(_quat_to_mat)(quat)
+        mat = jax.vmap(mjx_math.quat_to_mat)(quat)
         d = d.replace(geom_xpos=d.geom_xpos.at[p].set(pos), geom_xmat=d.geom_xmat.at[p].set(mat))
     return mx, d
-
-
-def _quat_to_mat(q):
-    w, x, y, z = q[0], q[1], q[2], q[3]
-    return jnp.array([[1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)],
-                      [2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)],
-                      [2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)]])
 
 
 def _mjx_rollout_one(mx, ground: Ground, chromosome: Chromosome, qpos0, config: Config, record_qpos: bool):

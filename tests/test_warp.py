@@ -4,8 +4,10 @@ import jax
 import numpy as np
 import pytest
 
+from conftest import load_benchmark
+
 import mjx_hexapod as mh
-from mjx_hexapod import gaits, rollout, task as task_mod
+from mjx_hexapod import rollout, task as task_mod
 from mjx_hexapod.config import ConfigError, override
 
 pytestmark = pytest.mark.timeout(600)
@@ -20,15 +22,7 @@ def test_the_implementation_is_validated_and_a_missing_warp_named(monkeypatch):
 
 
 def _torso_paths(terrain, config, impls):
-    """The tripod's torso path [R, 3] on each of ``impls`` ("native" or an MJX implementation)."""
-    chromosome = jax.tree.map(lambda x: np.asarray(x)[None], gaits.tripod_gait(config))
-    offsets = np.zeros((1, 3), np.float32)
-    out = {}
-    for impl in impls:
-        backend = "native" if impl == "native" else "mjx"
-        c = config if impl == "native" else override(config, {"control.mjx_impl": impl})
-        out[impl] = np.asarray(task_mod.HexapodTask(terrain, 0, c, backend=backend).rollout(chromosome, offsets).body_pos)[0]
-    return out
+    return load_benchmark("warp_agreement").torso_paths(terrain, config, impls)
 
 
 @pytest.mark.skipif(not rollout.warp_available(), reason="warp-lang is not installed (pip install 'mjx_hexapod[warp]')")
