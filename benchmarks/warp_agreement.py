@@ -2,6 +2,7 @@
 
     python benchmarks/warp_agreement.py --terrain flat --iterations 4 --ls-iterations 4
     python benchmarks/warp_agreement.py --terrain rough --iterations 8 --ls-iterations 4 --json out.json
+    python benchmarks/warp_agreement.py --terrain rough --collision all      # every block a geom, no window
 
 Prints, for ``jax`` and ``warp`` (``control.mjx_impl``), the largest distance between the implementation's
 torso position and native MuJoCo's over the recorded frames, at the same solver iterations
@@ -32,9 +33,9 @@ def torso_paths(terrain: str, config, impls=("native", "jax", "warp")) -> dict:
     return paths
 
 
-def agreement(terrain: str, iterations: int, ls_iterations: int, seconds: float) -> dict:
+def agreement(terrain: str, iterations: int, ls_iterations: int, seconds: float, collision: str = "window") -> dict:
     cfg = C.override(C.DEFAULT, {"control.episode_time": seconds, "control.solver_iterations": iterations,
-                                 "control.ls_iterations": ls_iterations})
+                                 "control.ls_iterations": ls_iterations, "terrain.mjx_collision": collision})
     paths = torso_paths(terrain, cfg)
     return {impl: float(np.abs(paths[impl] - paths["native"]).max()) for impl in ("jax", "warp")}
 
@@ -45,17 +46,20 @@ def main(argv=None):
     p.add_argument("--iterations", type=int, default=4, help="Newton iterations (control.solver_iterations)")
     p.add_argument("--ls-iterations", type=int, default=4, help="line-search iterations")
     p.add_argument("--seconds", type=float, default=1.0, help="walking time (control.episode_time)")
+    p.add_argument("--collision", choices=("window", "all"), default="window",
+                   help="rough ground on MJX: the window's proxy blocks or every block (terrain.mjx_collision)")
     p.add_argument("--json", help="write the distances here")
     a = p.parse_args(argv)
     if not rollout.warp_available():
         p.error("warp-lang is not installed (pip install -e '.[warp]')")
-    out = agreement(a.terrain, a.iterations, a.ls_iterations, a.seconds)
+    out = agreement(a.terrain, a.iterations, a.ls_iterations, a.seconds, a.collision)
     for impl, d in out.items():
-        print(f"{a.terrain} {a.iterations}/{a.ls_iterations} {impl}: largest torso distance to native {d:.2e} m")
+        print(f"{a.terrain} ({a.collision}) {a.iterations}/{a.ls_iterations} {impl}: largest torso distance to "
+              f"native {d:.2e} m")
     if a.json:
         with open(a.json, "w") as f:
             json.dump({"terrain": a.terrain, "iterations": a.iterations, "ls_iterations": a.ls_iterations,
-                       "seconds": a.seconds, "max_distance_m": out}, f, indent=1)
+                       "seconds": a.seconds, "collision": a.collision, "max_distance_m": out}, f, indent=1)
 
 
 if __name__ == "__main__":

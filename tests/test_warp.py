@@ -27,8 +27,8 @@ def _torso_paths(terrain, config, impls):
 
 @pytest.mark.skipif(not rollout.warp_available(), reason="warp-lang is not installed (pip install 'mjx_hexapod[warp]')")
 def test_warp_walks_the_tripod_as_native_mujoco_does_on_both_terrains():
-    # One second of the tripod's walk: on the blocks MuJoCo Warp follows native MuJoCo to 0.5 mm (this
-    # CPU), closer than the JAX implementation (11 mm); on flat ground to 6 mm. Before the proxies' world
+    # One second of the tripod's walk: on the blocks MuJoCo Warp follows native MuJoCo to 0.7 mm (this
+    # CPU), the JAX implementation to 1.2 mm; on flat ground to 6 mm (benchmarks/warp_agreement.py). Before the proxies' world
     # poses went into Warp's data it walked on the blocks as on flat ground, 9 cm off by the second.
     config = override(mh.DEFAULT, {"control.episode_time": 1.0})
     rough = _torso_paths("rough", config, ("native", "warp"))
