@@ -38,6 +38,12 @@
 #   bash benchmarks/gpu_suite.sh line-search OUT  # the fidelity issue's line-search cap on MJX: the validated gaits
 #                                                  of iter4_torque1.0 and samples2 at 8 and 4 iterations, against
 #                                                  their native fall_rate64.json
+#   bash benchmarks/gpu_suite.sh protocol OUT jax|warp [ARGS...]  # the speed issue's targets 1 and 2 on one
+#                                                  implementation: the paper's shapes at the defaults for 10 + 10
+#                                                  generations, K = 10 (as `physics`) then K = 1 (fidelity and
+#                                                  unseen terrains off), each under a timeout (K10_LIMIT 330 s,
+#                                                  K1_LIMIT 230 s; KS="10" or "1": one of them); warp needs
+#                                                  warp-stage first and .warp-b/
 #   bash benchmarks/gpu_suite.sh warp-stage OUT  # first of two calls on one warm machine: keeps the first part of
 #                                                  warp-lang (.warp-a/, carried) under /tmp/warp-parts
 #   bash benchmarks/gpu_suite.sh warp OUT [COND...]  # the speed issue's MuJoCo Warp lever (control.mjx_impl="warp")
@@ -76,7 +82,7 @@
 # Every step prints as it goes and writes JSON under OUT; nvidia-smi samples the GPU every 0.5 s.
 # A device call brings back at most 8 files: where a mode leaves more, they come back packed in OUT/outputs.tgz.
 set -uo pipefail
-mode=${1:?mode: bench | paper | study | compile | baselines | fidelity-ab | report-ab | physics | precision | xla-flags | line-search | warp-stage | warp}
+mode=${1:?mode: bench | paper | study | compile | baselines | fidelity-ab | report-ab | physics | precision | xla-flags | line-search | protocol | warp-stage | warp}
 out=${2:?output folder}
 mkdir -p "$out"
 python -m pip install -q --no-index --no-deps .wheels/*.whl 2>&1 | tail -1
@@ -87,7 +93,15 @@ python -c "import flatbuffers" 2>/dev/null || echo "note: no flatbuffers here (a
   "every process traces its MJX programs again, whatever MJX_HEXAPOD_EXPORT says"
 (nvidia-smi --query-gpu=timestamp,utilization.gpu,memory.used --format=csv,noheader -lms 500 > "$out/gpu_util.csv" 2>/dev/null) &
 sampler=$!
-trap 'kill $sampler 2>/dev/null' EXIT
+# at most 8 files come back from a device call's OUT (its README): more than that go back as one results.tgz
+pack_out() {
+  local n; n=$(find "$out" -maxdepth 1 -type f | wc -l)
+  if [ "$n" -gt 8 ]; then
+    (cd "$out" && tar czf /tmp/results.tgz --exclude=results.tgz . && find . -maxdepth 1 -type f -delete \
+      && mv /tmp/results.tgz . && echo "$n files in OUT: packed as results.tgz")
+  fi
+}
+trap 'kill $sampler 2>/dev/null; pack_out' EXIT
 export PYTHONPATH=$PWD PYTHONUNBUFFERED=1 MUJOCO_GL=disable MJX_HEXAPOD_CACHE=/tmp/jax-cache
 # CACHE_TGZ (header): a fresh machine of the same kind of card need not compile the study's programs again
 if [ -n "${CACHE_TGZ:-}" ]; then
@@ -137,7 +151,7 @@ paper)
   # copy the metrics rows out as they come, so a machine taken back mid-run still returns them
   (while sleep 10; do cp /tmp/paper/metrics.jsonl "$out/paper_metrics.jsonl" 2>/dev/null; done) &
   copier=$!
-  trap 'kill $copier $sampler 2>/dev/null' EXIT  # the copy loop must not keep the command alive after the run
+  trap 'kill $copier $sampler 2>/dev/null; pack_out' EXIT  # the copy loop must not keep the command alive after the run
   python benchmarks/protocol.py --out /tmp/paper --json "$out/paper.json" --repeat "${REPEAT:-0}" "${@:3}"
   kill $copier 2>/dev/null
   cp /tmp/paper/results.json "$out/paper_results.json"; cp /tmp/paper/metrics.jsonl "$out/paper_metrics.jsonl"
@@ -161,7 +175,7 @@ study)
       && mv "$out/partial.tmp" "$out/study-run-partial.tgz"
   done) &
   copier=$!
-  trap 'kill $copier $sampler 2>/dev/null' EXIT
+  trap 'kill $copier $sampler 2>/dev/null; pack_out' EXIT
   timeout -s INT -k 100 "${STOP_AFTER:-100000}" \
     python experiments/study.py --preset study --experiment.video false --out "$run" --no-progress "${@:4}"
   echo "study exit $?"
@@ -248,6 +262,31 @@ xla-flags)
     done
   done
   ;;
+protocol)
+  # the speed issue's targets 1 and 2 per implementation (IMPL jax or warp; warp needs warp-stage first): the
+  # paper's shapes at the defaults, K = 10 for 10 + 10 generations in chunks of 5 (as `physics`), then the strict
+  # protocol's K = 1 for 10 + 10 generations in chunks of 5 (fidelity and unseen terrains off); each under a
+  # timeout so that the second still runs: OUT/protocol_IMPL_k{10,1}.json and their metrics rows
+  impl=${3:?protocol: jax or warp}
+  case $impl in
+    jax) ;;
+    warp) warp_setup || exit 1 ;;
+    *) echo "protocol must be jax or warp, not '$impl'"; exit 2 ;;
+  esac
+  for k in ${KS:-10 1}; do
+    t=$SECONDS
+    case $k in
+      10) limit=${K10_LIMIT:-330}; shape=() ;;
+      1) limit=${K1_LIMIT:-230}; shape=(--families 1 --experiment.fidelity false --experiment.generalisation_terrains 0) ;;
+      *) echo "KS holds 10 and 1, not '$k'"; exit 2 ;;
+    esac
+    timeout -s INT -k 20 "$limit" python benchmarks/protocol.py --out "/tmp/k$k-$impl" \
+      --json "$out/protocol_${impl}_k$k.json" --generations 10 --target-generations 10 --block 5 --backend mjx \
+      "${shape[@]}" --control.mjx_impl "$impl" "${@:4}" > "$out/protocol_${impl}_k$k.log" 2>&1
+    echo "K = $k, $impl: exit $? $((SECONDS - t)) s"; tail -5 "$out/protocol_${impl}_k$k.log"
+    cp "/tmp/k$k-$impl/metrics.jsonl" "$out/protocol_${impl}_k${k}_metrics.jsonl" 2>/dev/null
+  done
+  ;;
 warp-stage)
   mkdir -p /tmp/warp-parts && cp .warp-a/* /tmp/warp-parts/ && ls -l /tmp/warp-parts
   ;;
@@ -258,12 +297,14 @@ warp)
   # WARP_ALL=1: also every block a collider may touch, no window (terrain.mjx_collision all)
   specs=("rough 4096 window rough" "flat 16384 window flat")
   [ "${WARP_ALL:-0}" = 1 ] && specs+=("rough 4096 all rough_all")
+  # WARP_ITER8=1: rough again at 8 Newton iterations, where Warp follows native MuJoCo (benchmarks/warp_agreement.py)
+  [ "${WARP_ITER8:-0}" = 1 ] && specs+=("rough 4096 window rough_iter8 control.solver_iterations=8")
   for spec in "${specs[@]}"; do
-    set -- $spec  # terrain, batch, collision, file name
+    set -- $spec  # terrain, batch, collision, file name, further --set fields
     for impl in warp jax; do
       t=$SECONDS
       timeout -k 5 240 python benchmarks/rollout.py --batches "$2" --native-batches --terrains "$1" --collision "$3" \
-        --repeats 3 --set "control.mjx_impl=\"$impl\"" --json "$out/rollout_$4_$impl.json" > "$out/rollout_$4_$impl.log" 2>&1
+        --repeats 3 --set "control.mjx_impl=\"$impl\"" "${@:5}" --json "$out/rollout_$4_$impl.json" > "$out/rollout_$4_$impl.log" 2>&1
       echo "$4 $2 $impl: exit $? $((SECONDS - t)) s"; grep "^| mjx" "$out/rollout_$4_$impl.log"
     done
   done
