@@ -413,13 +413,14 @@ class Experiment:
         program (on one H100 13-27 s of XLA compilation each for the paper's shapes), in a repeated or
         resumed one it reads it back (1.9-3.7 s each, docs/performance.md); either would otherwise stand in
         the run's way at the program's first call, one after the other. The numbers do not change: the call
-        runs the program it would have compiled. Off for native and sharded runs and several processes, on
-        MuJoCo Warp (``control.mjx_impl="warp"``: its JAX binding numbers each traced call from one unlocked
-        counter, which threads tracing at once could share), and unless :func:`prefetch_wanted` (on a GPU
-        unless ``MJX_HEXAPOD_PREFETCH=0``; why is said there). Returns the threads (to join), none where it
-        is off."""
-        if (not prefetch_wanted() or self.backend != "mjx" or jax.process_count() > 1
-                or self.config.control.mjx_impl == "warp"):
+        runs the program it would have compiled. Off for native and sharded runs and several processes, and
+        unless :func:`prefetch_wanted` (on a GPU unless ``MJX_HEXAPOD_PREFETCH=0``; why is said there). On
+        MuJoCo Warp (``control.mjx_impl="warp"``) only where ``MJX_HEXAPOD_PREFETCH=1`` asks for it: its
+        JAX binding numbers each traced call from an unlocked counter, so the threads' Warp tracing is
+        serialised (``rollout.WARP_TRACE_LOCK``), and what that gains or costs on a GPU is not yet measured.
+        Returns the threads (to join), none where it is off."""
+        warp_off = self.config.control.mjx_impl == "warp" and os.environ.get("MJX_HEXAPOD_PREFETCH") != "1"
+        if not prefetch_wanted() or self.backend != "mjx" or jax.process_count() > 1 or warp_off:
             return []
         names = [t for t in self.tasks if parallel.runs_mesh(self._runs(t)) is None and (
             self.states[t] is None or int(parallel.to_host(self.states[t].generation).max()) < self.generations[t])]

@@ -30,6 +30,7 @@ import contextlib
 import dataclasses
 import io
 import os
+import threading
 import warnings
 
 import jax
@@ -260,10 +261,18 @@ def rollout_mjx(mx, ground: Ground, chromosomes: Chromosome, qpos: jax.Array, co
     The model and the ground are arguments, so callers under ``jit`` pass them
     in as arrays and the compiled program is shared by every terrain seed.
     """
-    if ground.data0 is not None:
+    warp = ground.data0 is not None
+    if warp:
         ground = dataclasses.replace(ground, data0=_warp_data_for(ground.data0, _worlds(qpos)))
-    with matmul_precision(config):
+    with WARP_TRACE_LOCK if warp else contextlib.nullcontext(), matmul_precision(config):
         return jax.vmap(lambda c, q: _mjx_rollout_one(mx, ground, c, q, config, record_qpos))(chromosomes, qpos)
+
+
+# MuJoCo Warp's JAX binding (warp 1.20.1, ``warp/_src/jax/ffi.py``, ``FfiCallable.__call__``) numbers each
+# traced call from a counter it reads and increments unlocked, and keys the call's static inputs by that
+# number: two threads tracing Warp rollouts at once (the pipeline's prefetch) could take one number for two
+# calls. Every Warp call of this package is traced inside ``rollout_mjx``, which holds this lock meanwhile.
+WARP_TRACE_LOCK = threading.RLock()
 
 
 def _worlds(qpos) -> int:

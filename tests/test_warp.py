@@ -1,5 +1,7 @@
 """``control.mjx_impl="warp"``: MuJoCo Warp through MJX, against native MuJoCo (the reference)."""
 
+import contextlib
+
 import jax
 import numpy as np
 import pytest
@@ -7,7 +9,7 @@ import pytest
 from conftest import load_benchmark
 
 import mjx_hexapod as mh
-from mjx_hexapod import rollout, task as task_mod
+from mjx_hexapod import gaits, rollout, task as task_mod
 from mjx_hexapod.config import ConfigError, override
 
 pytestmark = pytest.mark.timeout(600)
@@ -61,14 +63,77 @@ def test_the_worlds_of_a_call_count_the_enclosing_vmaps():
 
 
 @pytest.mark.skipif(not rollout.warp_available(), reason="warp-lang is not installed (pip install 'mjx_hexapod[warp]')")
-def test_no_prefetch_threads_on_warp(monkeypatch, tmp_path):
-    # Warp's JAX binding numbers each traced call from one unlocked counter: threads tracing at once could
-    # share it, so a Warp run makes its programs ready in its own thread, asked or not
+def test_prefetch_threads_on_warp_only_when_asked_for(monkeypatch, tmp_path):
+    # on a GPU the threads run unless MJX_HEXAPOD_PREFETCH=0; on Warp only where MJX_HEXAPOD_PREFETCH=1 asks
+    # (their Warp tracing serialised by rollout.WARP_TRACE_LOCK; not yet measured on a GPU)
+    from mjx_hexapod import pipeline
     from mjx_hexapod.pipeline import Experiment
 
+    monkeypatch.delenv("MJX_HEXAPOD_PREFETCH", raising=False)
+    monkeypatch.setattr(pipeline.jax, "default_backend", lambda: "gpu")
+    config = override(mh.DEFAULT, {"control.mjx_impl": "warp"})
+    exp = Experiment.create(tmp_path / "run", config, backend="mjx")
+    monkeypatch.setattr(exp, "_prefetch_calls", lambda name: [("chunk", lambda: True)])
+    assert pipeline.prefetch_wanted() and exp.prefetch() == []
     monkeypatch.setenv("MJX_HEXAPOD_PREFETCH", "1")
-    exp = Experiment.create(tmp_path / "run", override(mh.DEFAULT, {"control.mjx_impl": "warp"}), backend="mjx")
-    assert exp.prefetch() == []
+    threads = exp.prefetch()
+    for thread in threads:
+        thread.join()
+    assert threads and sorted(exp.prefetched) == sorted(f"{name} chunk" for name in exp.tasks)
+
+
+@pytest.mark.skipif(not rollout.warp_available(), reason="warp-lang is not installed (pip install 'mjx_hexapod[warp]')")
+def test_threads_tracing_warp_rollouts_take_turns(monkeypatch):
+    # Warp's binding numbers each traced call from an unlocked counter (FfiCallable.__call__): two threads
+    # tracing rollouts at once must not be inside it together. Each traced Warp call is slowed down here so
+    # that, unlocked, the two threads' calls would overlap.
+    import threading
+    import time
+
+    from warp._src.jax import ffi as warp_ffi
+
+    inside, overlaps, lock = [0], [0], threading.Lock()
+    call = warp_ffi.FfiCallable.__call__
+
+    def slow_call(self, *args, **kwargs):
+        with lock:
+            inside[0] += 1
+            overlaps[0] += inside[0] > 1
+        time.sleep(0.05)
+        try:
+            return call(self, *args, **kwargs)
+        finally:
+            with lock:
+                inside[0] -= 1
+
+    monkeypatch.setattr(warp_ffi.FfiCallable, "__call__", slow_call)
+    errors = []
+
+    def trace(task, chromosome):
+        try:
+            jax.eval_shape(task.rollout, chromosome, np.zeros((1, 3), np.float32))
+        except Exception as err:  # noqa: BLE001  (reported below)
+            errors.append(err)
+
+    def trace_together(episode_time):
+        # a config of its own each time: new programs, so Warp's binding is called again (no jit cache hit)
+        config = override(mh.DEFAULT, {"control.episode_time": episode_time, "control.settle_time": 0.0,
+                                       "control.mjx_impl": "warp"})
+        chromosome = jax.tree.map(lambda x: np.asarray(x)[None], gaits.tripod_gait(config))
+        threads = [threading.Thread(target=trace, args=(task_mod.HexapodTask(t, 0, config, backend="mjx"),
+                                                        chromosome)) for t in ("flat", "rough")]
+        for thread in threads:
+            thread.start()
+        for thread in threads:
+            thread.join()
+        assert not errors
+
+    trace_together(0.1)
+    assert overlaps[0] == 0
+    # and the lock is what keeps them apart: without it the same two traces overlap
+    monkeypatch.setattr(rollout, "WARP_TRACE_LOCK", contextlib.nullcontext())
+    trace_together(0.15)
+    assert overlaps[0] > 0
 
 
 @pytest.mark.skipif(not rollout.warp_available(), reason="warp-lang is not installed (pip install 'mjx_hexapod[warp]')")
