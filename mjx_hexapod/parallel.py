@@ -141,6 +141,24 @@ def wait_for_all(name: str) -> None:
     client.wait_at_barrier(name, timeout_in_ms=BARRIER_TIMEOUT_S * 1000)
 
 
+def shard_runs_map(fn, mesh: Mesh, out_runs_axes=(0,)):
+    """``fn(runs_tree, *replicated)`` as a ``shard_map`` over ``mesh``: each device calls ``fn`` on its
+    own runs (the first argument's leaves split along their leading axis), the other arguments whole,
+    and the outputs joined along the runs axis, which is ``out_runs_axes[i]`` in the ``i``-th output
+    (a ``lax.scan``'s stacked outputs carry it second). For a program whose parts XLA cannot partition
+    (MuJoCo Warp's custom call), so that no device gathers the others' runs."""
+    from jax.sharding import PartitionSpec as P
+
+    def spec(axis):
+        return P(*([None] * axis + ["runs"]))
+
+    def mapped(runs_tree, *rest):
+        return jax.shard_map(fn, mesh=mesh, in_specs=(spec(0),) + (P(),) * len(rest),
+                             out_specs=tuple(spec(a) for a in out_runs_axes), check_vma=False)(runs_tree, *rest)
+
+    return mapped
+
+
 def shard_runs(tree, mesh: Mesh | None):
     """Place every leaf of ``tree`` split along its leading (runs) axis over ``mesh`` (no-op without one)."""
     if mesh is None:

@@ -393,18 +393,24 @@ class Experiment:
                                                      self.config)
             return self._packed[name]
 
-    def _chunk_fn(self, n: int):
+    def _chunk_fn(self, n: int, mesh=None):
+        """The compiled chunk of ``n`` generations. ``mesh``: the runs' mesh of a sharded MuJoCo Warp run,
+        whose chunk is a ``shard_map`` over it: Warp's step is a custom call that XLA's partitioner cannot
+        split, so under a plain sharded ``jit`` every device would gather all runs and simulate them all
+        (:func:`parallel.shard_runs_map`)."""
         with self._made:
-            if n not in self._chunks:
+            if (n, mesh) not in self._chunks:
                 config = self.config
 
                 def chunk(state, task, params):
                     return evolution.run_block(state, task.evaluate, params, n, config)
 
+                if mesh is not None:
+                    chunk = parallel.shard_runs_map(chunk, mesh, out_runs_axes=(0, 1))
                 # kept on disk for the next process (programs.py): the config and n are what it closes over
-                self._chunks[n] = StoredProgram(chunk, "chunk", static=(config, n), donate_argnums=(0,),
-                                                when=lambda state, task, params: task.backend == "mjx")
-            return self._chunks[n]
+                self._chunks[(n, mesh)] = StoredProgram(chunk, "chunk", static=(config, n), donate_argnums=(0,),
+                                                        when=lambda state, task, params: task.backend == "mjx")
+            return self._chunks[(n, mesh)]
 
     def prefetch(self) -> list:
         """Start making the MJX programs this run will call ready (``StoredProgram.prefetch``), a thread
@@ -656,7 +662,8 @@ class Experiment:
             while done < block_end:
                 n = min(chunk, block_end - done)
                 t0 = time.time()
-                state, st = self._chunk_fn(n)(self.states[name], task, params)
+                state, st = self._chunk_fn(n, mesh if self.config.control.mjx_impl == "warp" else None)(
+                    self.states[name], task, params)
                 st = parallel.to_host(st)
                 self.states[name] = state
                 for k in self.history[name]:

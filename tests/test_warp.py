@@ -1,6 +1,7 @@
 """``control.mjx_impl="warp"``: MuJoCo Warp through MJX, against native MuJoCo (the reference)."""
 
 import contextlib
+import json
 
 import jax
 import numpy as np
@@ -143,3 +144,36 @@ def test_warp_on_every_block_follows_native_mujoco():
     config = override(mh.DEFAULT, {"control.episode_time": 1.0, "terrain.mjx_collision": "all"})
     paths = _torso_paths("rough", config, ("native", "warp"))
     assert np.abs(paths["warp"] - paths["native"]).max() < 0.005
+
+
+@pytest.mark.skipif(not rollout.warp_available(), reason="warp-lang is not installed (pip install 'mjx_hexapod[warp]')")
+def test_warp_runs_split_over_devices_without_gathering():
+    # Warp's step is a custom call XLA cannot partition: under a plain sharded jit each of the devices gathers
+    # every run and simulates them all. parallel.shard_runs_map (the pipeline's chunk of a sharded Warp run)
+    # gives each device its own runs, with the same torso paths bit for bit (2 forced CPU devices)
+    from test_parallel import run_python, toy_flags
+
+    code = """
+    import mjx_hexapod as mh
+    import jax, numpy as np
+    from jax.sharding import Mesh, NamedSharding, PartitionSpec as P
+    from mjx_hexapod import gaits, parallel, task as task_mod
+    from mjx_hexapod.config import override
+    cfg = override(mh.DEFAULT, {"control.episode_time": 0.1, "control.settle_time": 0.0, "control.mjx_impl": "warp"})
+    t = task_mod.HexapodTask("rough", 0, cfg, backend="mjx")
+    c = jax.tree.map(lambda x: np.repeat(np.asarray(x)[None], 4, 0), gaits.tripod_gait(cfg))
+    off = np.linspace(-0.02, 0.02, 12, dtype=np.float32).reshape(4, 3)
+    mesh = Mesh(np.asarray(jax.devices()[:2]), ("runs",))
+    args = jax.device_put((c, off), NamedSharding(mesh, P("runs")))
+    plain = jax.jit(lambda co: (t.rollout(*co).body_pos,))
+    split = jax.jit(parallel.shard_runs_map(lambda co: (t.rollout(*co).body_pos,), mesh))
+    gathers = [f.lower(args).compile().as_text().count("all-gather") for f in (plain, split)]
+    a, b = np.asarray(plain(args)[0]), np.asarray(split(args)[0])
+    import json
+    print("RESULT" + json.dumps([gathers, float(np.abs(a - b).max()), float(np.abs(a[0] - a[1]).max())]))
+    """
+    out = run_python(code, {"XLA_FLAGS": toy_flags(2)})
+    assert out.returncode == 0, out.stderr[-3000:]
+    gathers, diff, apart = json.loads(out.stdout.split("RESULT")[-1])
+    assert gathers[0] > 0 and gathers[1] == 0  # the plain jit gathers, the shard_map does not
+    assert diff == 0.0 and apart > 0  # same paths; distinct starts give distinct paths (nothing mixed up)
