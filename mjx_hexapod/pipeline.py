@@ -398,8 +398,9 @@ class Experiment:
         whose chunk is a ``shard_map`` over it: Warp's step is a custom call that XLA's partitioner cannot
         split, so under a plain sharded ``jit`` every device would gather all runs and simulate them all
         (:func:`parallel.shard_runs_map`)."""
+        key = n if mesh is None else (n, mesh)
         with self._made:
-            if (n, mesh) not in self._chunks:
+            if key not in self._chunks:
                 config = self.config
 
                 def chunk(state, task, params):
@@ -408,9 +409,9 @@ class Experiment:
                 if mesh is not None:
                     chunk = parallel.shard_runs_map(chunk, mesh, out_runs_axes=(0, 1))
                 # kept on disk for the next process (programs.py): the config and n are what it closes over
-                self._chunks[(n, mesh)] = StoredProgram(chunk, "chunk", static=(config, n), donate_argnums=(0,),
-                                                        when=lambda state, task, params: task.backend == "mjx")
-            return self._chunks[(n, mesh)]
+                self._chunks[key] = StoredProgram(chunk, "chunk", static=(config, n), donate_argnums=(0,),
+                                                  when=lambda state, task, params: task.backend == "mjx")
+            return self._chunks[key]
 
     def prefetch(self) -> list:
         """Start making the MJX programs this run will call ready (``StoredProgram.prefetch``), a thread
