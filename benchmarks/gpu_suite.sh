@@ -93,12 +93,12 @@ python -c "import flatbuffers" 2>/dev/null || echo "note: no flatbuffers here (a
   "every process traces its MJX programs again, whatever MJX_HEXAPOD_EXPORT says"
 (nvidia-smi --query-gpu=timestamp,utilization.gpu,memory.used --format=csv,noheader -lms 500 > "$out/gpu_util.csv" 2>/dev/null) &
 sampler=$!
-# at most 8 files come back from a device call's OUT (its README): more than that go back as one results.tgz
+# OUT/outputs.tgz where a mode leaves more than 8 files (header)
 pack_out() {
   local n; n=$(find "$out" -maxdepth 1 -type f | wc -l)
   if [ "$n" -gt 8 ]; then
-    (cd "$out" && tar czf /tmp/results.tgz --exclude=results.tgz . && find . -maxdepth 1 -type f -delete \
-      && mv /tmp/results.tgz . && echo "$n files in OUT: packed as results.tgz")
+    (cd "$out" && tar czf /tmp/outputs.tgz . && find . -maxdepth 1 -type f -delete \
+      && mv /tmp/outputs.tgz . && echo "$n files in OUT: packed as outputs.tgz")
   fi
 }
 trap 'kill $sampler 2>/dev/null; pack_out' EXIT
@@ -123,6 +123,16 @@ warp_setup() {
   # JAX takes 75% of the card by default; MuJoCo Warp allocates beside it
   export XLA_PYTHON_CLIENT_MEM_FRACTION=0.6
   python -c "import warp; warp.init(); from mujoco.mjx import warp as w; print('mujoco_warp', w.mujoco_warp is not None)"
+}
+# NAME LIMIT ARGS...: protocol.py with the paper's shapes for 10 + 10 generations in chunks of 5 (a compiled and
+# a steady chunk a task), stopped after LIMIT s: OUT/NAME.json and OUT/NAME_metrics.jsonl
+paper_shaped() {
+  local name=$1 limit=$2 rc; shift 2
+  timeout -s INT -k 20 "$limit" python benchmarks/protocol.py --out "/tmp/$name" --json "$out/$name.json" \
+    --generations 10 --target-generations 10 --block 5 --backend mjx "$@"
+  rc=$?
+  cp "/tmp/$name/metrics.jsonl" "$out/${name}_metrics.jsonl" 2>/dev/null
+  return $rc
 }
 unpack_condition() {
   mkdir -p /tmp/precision
@@ -205,9 +215,7 @@ physics)
     --json "$out/rollout_flat_$phys.json"
   python benchmarks/rollout.py --batches 4096 --native-batches --terrains rough --repeats 3 "${rset[@]}" \
     --json "$out/rollout_rough_$phys.json"
-  python benchmarks/protocol.py --out "/tmp/paper-$phys" --json "$out/paper_$phys.json" \
-    --generations 10 --target-generations 10 --block 5 --backend mjx "${pset[@]}" "${@:4}"
-  cp "/tmp/paper-$phys/metrics.jsonl" "$out/paper_${phys}_metrics.jsonl"
+  paper_shaped "paper_$phys" 100000 "${pset[@]}" "${@:4}"
   ;;
 precision)
   # the fidelity issue's matrix-product precision: the final gaits of two study conditions (their physics:
@@ -280,11 +288,9 @@ protocol)
       1) limit=${K1_LIMIT:-230}; shape=(--families 1 --experiment.fidelity false --experiment.generalisation_terrains 0) ;;
       *) echo "KS holds 10 and 1, not '$k'"; exit 2 ;;
     esac
-    timeout -s INT -k 20 "$limit" python benchmarks/protocol.py --out "/tmp/k$k-$impl" \
-      --json "$out/protocol_${impl}_k$k.json" --generations 10 --target-generations 10 --block 5 --backend mjx \
-      "${shape[@]}" --control.mjx_impl "$impl" "${@:4}" > "$out/protocol_${impl}_k$k.log" 2>&1
+    paper_shaped "protocol_${impl}_k$k" "$limit" "${shape[@]}" --control.mjx_impl "$impl" "${@:4}" \
+      > "$out/protocol_${impl}_k$k.log" 2>&1
     echo "K = $k, $impl: exit $? $((SECONDS - t)) s"; tail -5 "$out/protocol_${impl}_k$k.log"
-    cp "/tmp/k$k-$impl/metrics.jsonl" "$out/protocol_${impl}_k${k}_metrics.jsonl" 2>/dev/null
   done
   ;;
 warp-stage)

@@ -212,18 +212,20 @@ def check_processes(config: Config, backend: str, tasks, shared_scratch: bool = 
                                  f"evenly over {n} processes")
 
 
-def prefetch_wanted() -> bool:
+def prefetch_wanted(mjx_impl: str = "jax") -> bool:
     """Whether :meth:`Experiment.prefetch` runs: ``MJX_HEXAPOD_PREFETCH=1`` on, ``0`` off, unset on where JAX's
     default backend is a GPU and off elsewhere. On one H100, whose host cores are free while the device
     works, the threads took 10.1 s off a paper-shaped repeat in a first look and 7.8 s on average in three
     more, alternated (the compilation the run waited for 4.3-4.5 s instead of 11.8-12.7 s), and 48 s off a
     first run in one look
     (docs/performance.md, "Making the programs ready in threads"); on a 2-core CPU they take the cores the
-    simulation and each other's compilations run on (a first smoke run slower, a repeat no faster)."""
+    simulation and each other's compilations run on (a first smoke run slower, a repeat no faster). On
+    MuJoCo Warp (``mjx_impl="warp"``) unset is off: what the threads gain there is not yet measured on a GPU
+    (their Warp tracing is serialised, ``rollout.WARP_TRACE_LOCK``)."""
     wanted = os.environ.get("MJX_HEXAPOD_PREFETCH", "")
     if wanted not in ("", "0", "1"):
         raise ValueError(f"MJX_HEXAPOD_PREFETCH={wanted!r}: allowed 1 (on), 0 (off) or unset (on a GPU only)")
-    return wanted == "1" or (wanted == "" and jax.default_backend() == "gpu")
+    return wanted == "1" or (wanted == "" and mjx_impl != "warp" and jax.default_backend() == "gpu")
 
 
 def chunk_length(block: int) -> int:
@@ -394,10 +396,11 @@ class Experiment:
             return self._packed[name]
 
     def _chunk_fn(self, n: int, mesh=None):
-        """The compiled chunk of ``n`` generations. ``mesh``: the runs' mesh of a sharded MuJoCo Warp run,
-        whose chunk is a ``shard_map`` over it: Warp's step is a custom call that XLA's partitioner cannot
-        split, so under a plain sharded ``jit`` every device would gather all runs and simulate them all
-        (:func:`parallel.shard_runs_map`)."""
+        """The compiled chunk of ``n`` generations for runs sharded over ``mesh`` (None: one device). On
+        MuJoCo Warp the chunk is a ``shard_map`` over the mesh: Warp's step is a custom call that XLA's
+        partitioner cannot split, so under a plain sharded ``jit`` every device would gather all runs and
+        simulate them all (:func:`parallel.shard_runs_map`); the JAX implementation's ``jit`` splits."""
+        mesh = mesh if self.config.control.mjx_impl == "warp" else None
         key = n if mesh is None else (n, mesh)
         with self._made:
             if key not in self._chunks:
@@ -421,13 +424,11 @@ class Experiment:
         resumed one it reads it back (1.9-3.7 s each, docs/performance.md); either would otherwise stand in
         the run's way at the program's first call, one after the other. The numbers do not change: the call
         runs the program it would have compiled. Off for native and sharded runs and several processes, and
-        unless :func:`prefetch_wanted` (on a GPU unless ``MJX_HEXAPOD_PREFETCH=0``; why is said there). On
-        MuJoCo Warp (``control.mjx_impl="warp"``) only where ``MJX_HEXAPOD_PREFETCH=1`` asks for it: its
-        JAX binding numbers each traced call from an unlocked counter, so the threads' Warp tracing is
-        serialised (``rollout.WARP_TRACE_LOCK``), and what that gains or costs on a GPU is not yet measured.
-        Returns the threads (to join), none where it is off."""
-        warp_off = self.config.control.mjx_impl == "warp" and os.environ.get("MJX_HEXAPOD_PREFETCH") != "1"
-        if not prefetch_wanted() or self.backend != "mjx" or jax.process_count() > 1 or warp_off:
+        unless :func:`prefetch_wanted` (on a GPU unless ``MJX_HEXAPOD_PREFETCH=0``, on MuJoCo Warp only
+        where ``MJX_HEXAPOD_PREFETCH=1`` asks; why is said there). Returns the threads (to join), none where
+        it is off."""
+        if (not prefetch_wanted(self.config.control.mjx_impl) or self.backend != "mjx"
+                or jax.process_count() > 1):
             return []
         names = [t for t in self.tasks if parallel.runs_mesh(self._runs(t)) is None and (
             self.states[t] is None or int(parallel.to_host(self.states[t].generation).max()) < self.generations[t])]
@@ -663,8 +664,7 @@ class Experiment:
             while done < block_end:
                 n = min(chunk, block_end - done)
                 t0 = time.time()
-                state, st = self._chunk_fn(n, mesh if self.config.control.mjx_impl == "warp" else None)(
-                    self.states[name], task, params)
+                state, st = self._chunk_fn(n, mesh)(self.states[name], task, params)
                 st = parallel.to_host(st)
                 self.states[name] = state
                 for k in self.history[name]:
