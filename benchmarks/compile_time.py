@@ -18,6 +18,11 @@ beside the run rather than in its way, so the totals are also split by thread: "
 (events of the main thread) and "in other threads", and "waited" = what the run's thread paid itself
 plus the time its calls stood waiting for a prefetch of their program to finish
 (``mjx_hexapod.programs.prefetch_waits``): the compilation the run waited for (JSON ``waited_s``).
+
+On MuJoCo Warp (``control.mjx_impl="warp"``) Warp's own module compilation is not in JAX's timers: its
+module loads are timed apart (JSON ``warp_modules``), with the wall time of the preload that loads the
+step's modules at once (``rollout.preload_warp``; ``MJX_HEXAPOD_WARP_PRELOAD=0``: none, each module
+compiled when first used).
 """
 
 import argparse
@@ -85,6 +90,64 @@ class Totals:
         return sum(got[n] for n in ("tracing", "lowering", "XLA compile/read"))
 
 
+class WarpLoads:
+    """MuJoCo Warp's module loads (``warp.Module.load`` where it did work: a module's kernels compiled by
+    NVRTC or Clang, or read from Warp's kernel cache, then loaded; Warp calls it at every kernel launch,
+    which mostly finds the module loaded): how many, how many compiled, seconds summed over the loads, and
+    of those the ones inside ``rollout.preload_warp`` (which loads the step's modules several at once) and
+    the rest (each when its first kernel ran, on whichever thread ran it: XLA's, for a Warp call)."""
+
+    def __init__(self):
+        self.rows, self._local, self.preloading = [], threading.local(), False
+
+    def install(self) -> bool:
+        try:
+            from warp._src import context
+        except ImportError:
+            return False
+        from mjx_hexapod import rollout
+
+        load, compile_, preload = context.Module.load, context.Module._compile, rollout.preload_warp
+        me = self
+
+        def timed_load(module, *args, **kwargs):
+            had = {id(e) for e in module.execs.values()}
+            me._local.compiled, t0 = False, time.perf_counter()
+            exec_ = load(module, *args, **kwargs)
+            if me._local.compiled or id(exec_) not in had:
+                me.rows.append({"module": module.name, "seconds": time.perf_counter() - t0,
+                                "compiled": me._local.compiled, "preload": me.preloading})
+            return exec_
+
+        def noted_compile(module, *args, **kwargs):
+            done = compile_(module, *args, **kwargs)
+            me._local.compiled = me._local.compiled or bool(done)
+            return done
+
+        def noted_preload(*args, **kwargs):
+            me.preloading = True
+            try:
+                return preload(*args, **kwargs)
+            finally:
+                me.preloading = False
+
+        context.Module.load, context.Module._compile = timed_load, noted_compile
+        rollout.preload_warp = noted_preload  # put_model calls it by its module's name
+        return True
+
+    def summary(self) -> dict:
+        from mjx_hexapod import rollout
+
+        r = self.rows
+        total = lambda rows: round(sum(x["seconds"] for x in rows), 3)
+        return {"modules": len(r), "compiled": sum(x["compiled"] for x in r), "seconds": total(r),
+                "preload_s": total([x for x in r if x["preload"]]),
+                "when_first_used_s": total([x for x in r if not x["preload"]]),
+                "preload_wall_s": max(rollout.WARP_PRELOADED.values(), default=None),
+                "largest": sorted(({"module": x["module"], "seconds": round(x["seconds"], 3),
+                                    "compiled": x["compiled"]} for x in r), key=lambda x: -x["seconds"])[:5]}
+
+
 def main(argv=None):
     argv = sys.argv[1:] if argv is None else argv
     if "--" not in argv:
@@ -99,6 +162,8 @@ def main(argv=None):
     programs, totals = ProgramTimes(), Totals()
     for listener in (totals, programs):
         jax.monitoring.register_event_duration_secs_listener(listener)
+    warp_loads = WarpLoads()
+    warp_seen = warp_loads.install()
     from mjx_hexapod.cli import main as run
 
     t0 = time.time()
@@ -120,6 +185,12 @@ def main(argv=None):
     waited = main_paid + waits["seconds"]
     print(f"    on the run's thread {main_paid:.1f} s, in other threads {paid - main_paid:.1f} s; the run's calls "
           f"waited {waits['seconds']:.1f} s for {waits['calls']} prefetches: waited for compilation {waited:.1f} s")
+    warp = warp_loads.summary() if warp_seen and warp_loads.rows else None
+    if warp:
+        pre = warp["preload_wall_s"]
+        print(f"  MuJoCo Warp: {warp['modules']} module loads ({warp['compiled']} compiled), {warp['seconds']:.1f} s "
+              f"summed: {warp['preload_s']:.1f} s in the preload (its wall {'-' if pre is None else f'{pre:.1f}'} s), "
+              f"{warp['when_first_used_s']:.1f} s when first used")
     top = programs.largest(a.top)
     if top:
         print(f"  longest XLA compiles or reads ({len(programs.rows)} programs):")
@@ -134,7 +205,7 @@ def main(argv=None):
                        "run_thread": {n: round(totals.on_main[n], 3) for n in EVENTS.values()},
                        "run_thread_paid_s": round(main_paid, 3), "prefetch_wait_s": round(waits["seconds"], 3),
                        "prefetch_waits": waits["calls"], "waited_s": round(waited, 3),
-                       "programs": top}, f, indent=1)
+                       "programs": top, "warp_modules": warp}, f, indent=1)
     return rc
 
 

@@ -44,6 +44,13 @@
 #                                                  unseen terrains off), each under a timeout (K10_LIMIT 330 s,
 #                                                  K1_LIMIT 230 s; KS="10" or "1": one of them); warp needs
 #                                                  warp-stage first and .warp-b/
+#   bash benchmarks/gpu_suite.sh warp-compile OUT [ARGS...]  # the speed issue's targets 1 and 5 on MuJoCo Warp:
+#                                                  compilation paid by a paper-shaped run (2 + 2 generations) with
+#                                                  the step's Warp modules compiled at once (the default), again
+#                                                  with both caches warm, and compiled one after another
+#                                                  (REPS="preload repeat serial"; WC_LIMIT 280 s each; COLD=1:
+#                                                  what earlier runs wrote deleted before each but repeat); needs
+#                                                  warp-stage first and .warp-b/
 #   bash benchmarks/gpu_suite.sh warp-stage OUT  # first of two calls on one warm machine: keeps the first part of
 #                                                  warp-lang (.warp-a/, carried) under /tmp/warp-parts
 #   bash benchmarks/gpu_suite.sh warp OUT [COND...]  # the speed issue's MuJoCo Warp lever (control.mjx_impl="warp")
@@ -82,7 +89,7 @@
 # Every step prints as it goes and writes JSON under OUT; nvidia-smi samples the GPU every 0.5 s.
 # A device call brings back at most 8 files: where a mode leaves more, they come back packed in OUT/outputs.tgz.
 set -uo pipefail
-mode=${1:?mode: bench | paper | study | compile | baselines | fidelity-ab | report-ab | physics | precision | xla-flags | line-search | protocol | warp-stage | warp}
+mode=${1:?mode: bench | paper | study | compile | baselines | fidelity-ab | report-ab | physics | precision | xla-flags | line-search | protocol | warp-compile | warp-stage | warp}
 out=${2:?output folder}
 mkdir -p "$out"
 python -m pip install -q --no-index --no-deps .wheels/*.whl 2>&1 | tail -1
@@ -292,6 +299,45 @@ protocol)
       > "$out/protocol_${impl}_k$k.log" 2>&1
     echo "K = $k, $impl: exit $? $((SECONDS - t)) s"; tail -5 "$out/protocol_${impl}_k$k.log"
   done
+  ;;
+warp-compile)
+  # the speed issue's targets 1 and 5 on MuJoCo Warp: what a paper-shaped run (2 + 2 generations, no fidelity
+  # check, no unseen terrains) pays for compilation (compile_time.py: JAX's timers and Warp's module loads),
+  # REPS of: "preload" (a fresh process, Warp's kernel cache and JAX's compilation cache empty, the step's Warp
+  # modules compiled at once: rollout.preload_warp, the default), "repeat" (the same again with both caches
+  # as "preload" left them), "serial" (fresh caches, MJX_HEXAPOD_WARP_PRELOAD=0: each module compiled when
+  # first used, as before). Each under WC_LIMIT (280) s; OUT/warp_compile_REP.{json,log,_results.json}, and
+  # Warp's kernel cache as "preload" left it (OUT/warp-kernel-cache.tar.xz). Needs warp-stage first.
+  # Files a run leaves outside its caches show what else a later process reuses (on one H200 a second process
+  # compiled Warp's modules 8x faster than the first, with its own empty Warp cache): listed by folder after
+  # each run; COLD=1: deleted before each run but "repeat", so that each starts as cold as the first
+  warp_setup || exit 1
+  touch /tmp/warp-compile-start
+  new_files() {
+    find / \( -path /proc -o -path /sys -o -path /dev -o -path /run -o -path "$out" -o -path '/tmp/wcomp-*' \
+      -o -path /tmp/warp-site -o -path /tmp/warp-parts \) -prune -o -type f -newer /tmp/warp-compile-start -print 2>/dev/null
+  }
+  for rep in ${REPS:-preload repeat serial}; do
+    case $rep in
+      preload|repeat) pre=1; cache=preload ;;
+      serial) pre=0; cache=serial ;;
+      *) echo "REPS holds preload, repeat and serial, not '$rep'"; exit 2 ;;
+    esac
+    [ "$rep" != repeat ] && rm -rf "/tmp/wc-$cache" "/tmp/jc-$cache"
+    if [ "${COLD:-0}" = 1 ] && [ "$rep" != repeat ]; then
+      echo "deleting $(new_files | wc -l) files written since the first run began"; new_files | xargs -r rm -f
+    fi
+    t=$SECONDS
+    WARP_CACHE_PATH=/tmp/wc-$cache MJX_HEXAPOD_CACHE=/tmp/jc-$cache MJX_HEXAPOD_WARP_PRELOAD=$pre \
+      timeout -k 10 "${WC_LIMIT:-280}" python benchmarks/compile_time.py --json "$out/warp_compile_$rep.json" -- \
+      --preset paper --generations 2 --target-generations 2 --block 2 --backend mjx --control.mjx_impl warp \
+      --experiment.video false --experiment.fidelity false --experiment.generalisation_terrains 0 --no-progress \
+      --out "/tmp/wcomp-$rep" "${@:3}" > "$out/warp_compile_$rep.log" 2>&1
+    echo "$rep: exit $? $((SECONDS - t)) s"; grep -v "^Module" "$out/warp_compile_$rep.log" | tail -14
+    cp "/tmp/wcomp-$rep/results.json" "$out/warp_compile_${rep}_results.json" 2>/dev/null
+    echo "files written since the first run began, by folder:"; new_files | sed 's|/[^/]*$||' | sort | uniq -c | sort -rn | head -12
+  done
+  [ -d /tmp/wc-preload ] && du -sh /tmp/wc-preload && tar cJf "$out/warp-kernel-cache.tar.xz" -C /tmp wc-preload
   ;;
 warp-stage)
   mkdir -p /tmp/warp-parts && cp .warp-a/* /tmp/warp-parts/ && ls -l /tmp/warp-parts

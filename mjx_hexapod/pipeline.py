@@ -36,7 +36,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from mjx_hexapod import evolution, parallel
+from mjx_hexapod import evolution, parallel, rollout
 from mjx_hexapod import features as feat
 from mjx_hexapod.config import Config
 from mjx_hexapod.fitness import CAUSES
@@ -724,6 +724,7 @@ class Experiment:
         total = sum(self.generations[t] for t in self.tasks)
         bar = _Progress(total, self.progress, self.config)
         t_all = time.time()
+        preloaded_before = set(rollout.WARP_PRELOADED)
         prefetching = self.prefetch()
         try:
             bar.update("source", "flat", int(np.asarray(self.states["source"].generation).max())
@@ -745,6 +746,10 @@ class Experiment:
                 thread.join()
             if prefetching:
                 self.timings["prefetched"] = sorted(self.prefetched)
+            # MuJoCo Warp's step modules compiled at once (rollout.preload_warp) by this run, not an earlier one
+            preloads = [v for d, v in rollout.WARP_PRELOADED.items() if d not in preloaded_before]
+            if preloads:
+                self.timings["warp_preload_s"] = max(preloads)
         if not self.primary:  # the checkpoints and the report are process 0's
             self.store.close()
             parallel.wait_for_all("mjx_hexapod report")

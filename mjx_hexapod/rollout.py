@@ -28,9 +28,11 @@ from __future__ import annotations
 import collections
 import contextlib
 import dataclasses
+import importlib
 import io
 import os
 import threading
+import time
 import warnings
 
 import jax
@@ -157,6 +159,8 @@ def put_model(model: mujoco.MjModel, impl: str = "jax"):
     with contextlib.redirect_stdout(io.StringIO()):  # Warp prints its banner on first use
         mx = mjx.put_model(model, device=jax.local_devices()[0], impl=impl)
     if impl == "warp":
+        if os.environ.get("MJX_HEXAPOD_WARP_PRELOAD", "1") != "0":
+            preload_warp()
         # MuJoCo Warp prints "solver iterations limit reached" from the device at every step that used all of
         # them (most steps at 4 iterations), as neither the JAX implementation nor native MuJoCo does; its
         # warnings of dropped contacts or constraint rows stay on.
@@ -164,6 +168,49 @@ def put_model(model: mujoco.MjModel, impl: str = "jax"):
         quiet = mx.opt._impl.warn_overflow & ~int(overflow.ITERATIONS | overflow.LS_ITERATIONS)
         mx = mx.replace(opt=mx.opt.replace(_impl=mx.opt._impl.replace(warn_overflow=quiet)))
     return mx
+
+
+# The MuJoCo Warp modules a physics step of this robot loads, kernels MuJoCo Warp makes per model aside
+# (modules named "..._locals__...", made while MJX captures the step): MJX's Warp binding, kinematics,
+# passive forces, sensors, forward dynamics, the implicit integrator's derivatives, constraints, the solver
+# and its support. Warp compiles a module when one of its kernels first runs, one module after another:
+# in a paper-shaped run's fresh process on one H200 these nine took 89.9 of the 124.6 s spent loading
+# Warp modules; loaded at once, 21.7 s (docs/performance.md, "Warp's kernels compiled at once"). A module
+# missing here is still compiled when first used; tests/test_warp.py checks that a rollout loads no other
+# module of MuJoCo Warp's own.
+WARP_STEP_MODULES = ("mujoco.mjx.warp.ffi",) + tuple(
+    "mujoco.mjx.third_party.mujoco_warp._src." + m
+    for m in ("smooth", "passive", "sensor", "forward", "derivative", "constraint", "solver", "support"))
+
+WARP_PRELOADED: dict = {}  # Warp device name -> seconds its preload took (this process)
+_WARP_PRELOAD_LOCK = threading.Lock()
+
+
+def preload_warp(workers: int | None = None) -> float:
+    """Compile (or read from Warp's kernel cache, ``WARP_CACHE_PATH``) and load :data:`WARP_STEP_MODULES`
+    on the Warp device of each local JAX device, ``workers`` modules at once (default: one a CPU core, at
+    most one a module), once a process and device; the seconds it took (0.0 where done before).
+    :func:`put_model` calls it for ``impl="warp"`` unless ``MJX_HEXAPOD_WARP_PRELOAD=0`` (then each module
+    is compiled when its first kernel runs, one after another)."""
+    wp = mjx.warp.warp
+    with _WARP_PRELOAD_LOCK:
+        devices = [wp.device_from_jax(d) for d in jax.local_devices()]
+        todo = [d for d in devices if str(d) not in WARP_PRELOADED]
+        if not todo:
+            return 0.0
+        workers = min(os.cpu_count() or 1, len(WARP_STEP_MODULES)) if workers is None else workers
+        if workers < 1:
+            raise ConfigError(f"preload_warp: workers must be 1 or more, not {workers}")
+        t0 = time.time()
+        modules = []
+        for name in WARP_STEP_MODULES:  # imported first: a Warp module holds the kernels its Python module defined
+            importlib.import_module(name)
+            modules.append(wp.get_module(name))
+        wp.force_load(device=todo, modules=modules, max_workers=workers)
+        seconds = time.time() - t0
+        for d in todo:
+            WARP_PRELOADED[str(d)] = round(seconds, 3)
+        return seconds
 
 
 def ground_for(model: mujoco.MjModel, table: terrain_mod.BlockTable | None, impl: str = "jax") -> Ground:

@@ -138,6 +138,64 @@ def test_threads_tracing_warp_rollouts_take_turns(monkeypatch):
 
 
 @pytest.mark.skipif(not rollout.warp_available(), reason="warp-lang is not installed (pip install 'mjx_hexapod[warp]')")
+def test_warp_step_modules_loaded_at_once_before_the_first_rollout():
+    # put_model loads rollout.WARP_STEP_MODULES (compiled in parallel, rollout.preload_warp); a rollout on the
+    # blocks then loads none of them again (the hashes did not change since) and no other module of MuJoCo
+    # Warp's own: all it compiles besides are the kernels MuJoCo Warp makes per model ("__locals__")
+    from warp._src import context as warp_context
+
+    config = override(mh.DEFAULT, {"control.episode_time": 0.1, "control.settle_time": 0.0,
+                                   "control.mjx_impl": "warp"})
+    task = task_mod.HexapodTask("rough", 0, config, backend="mjx")
+    device = rollout.mjx.warp.warp.device_from_jax(jax.local_devices()[0])
+    assert str(device) in rollout.WARP_PRELOADED
+
+    def loaded():
+        """Each module of MJX's or MuJoCo Warp's own code: the ids of its loaded programs on ``device``."""
+        return {name: {key: id(e) for key, e in m.execs.items() if key[0] == device.context}
+                for name, m in warp_context.user_modules.items()
+                if name.startswith("mujoco.mjx") and "__locals__" not in name}
+
+    before = loaded()
+    assert all(before[name] for name in rollout.WARP_STEP_MODULES)
+    chromosome = jax.tree.map(lambda x: np.asarray(x)[None], gaits.tripod_gait(config))
+    assert np.isfinite(np.asarray(task.rollout(chromosome, np.zeros((1, 3), np.float32)).body_pos)).all()
+    after = loaded()
+    assert {name for name, programs in after.items() if programs} <= set(rollout.WARP_STEP_MODULES)
+    assert all(after[name] == before[name] for name in rollout.WARP_STEP_MODULES)
+
+
+@pytest.mark.skipif(not rollout.warp_available(), reason="warp-lang is not installed (pip install 'mjx_hexapod[warp]')")
+def test_compile_time_counts_warp_module_loads_that_did_work(monkeypatch):
+    # benchmarks/compile_time.py's WarpLoads: Warp calls Module.load at every launch; only a load that made a
+    # module's program (compiled it or read it from the cache) is a row, tagged by whether the preload made it
+    import warp as wp
+    from warp._src import context as warp_context
+
+    for owner, name in ((warp_context.Module, "load"), (warp_context.Module, "_compile"), (rollout, "preload_warp")):
+        monkeypatch.setattr(owner, name, getattr(owner, name))  # put back after the test
+
+    def new_kernel(scale):
+        def add(a: wp.array(dtype=float)):
+            a[wp.tid()] += float(scale)
+        return wp.kernel(add, module="unique")
+
+    first, second = new_kernel(2.0), new_kernel(3.0)
+    monkeypatch.setattr(rollout, "preload_warp", lambda: wp.launch(second, dim=4, inputs=[a], device="cpu"))
+    loads = load_benchmark("compile_time").WarpLoads()
+    assert loads.install()
+    a = wp.zeros(4, dtype=float, device="cpu")
+    for _ in range(3):
+        wp.launch(first, dim=4, inputs=[a], device="cpu")
+    assert [r["preload"] for r in loads.rows] == [False]
+    rollout.preload_warp()  # the wrapper compile_time put in its place
+    assert [r["preload"] for r in loads.rows] == [False, True]
+    assert np.allclose(a.numpy(), 3 * 2.0 + 3.0)
+    summary = loads.summary()
+    assert summary["modules"] == 2 and summary["seconds"] == pytest.approx(summary["preload_s"] + summary["when_first_used_s"], abs=2e-3)
+
+
+@pytest.mark.skipif(not rollout.warp_available(), reason="warp-lang is not installed (pip install 'mjx_hexapod[warp]')")
 def test_warp_on_every_block_follows_native_mujoco():
     # no window: every block a geom of the world (terrain.mjx_collision all), as native MuJoCo's model has
     # them; 6.9e-4 m over one second on this CPU
