@@ -64,7 +64,11 @@ def enable_compilation_cache() -> str | None:
     """Use JAX's persistent compilation cache, so a repeated or resumed run skips most compilation.
 
     Folder: ``$MJX_HEXAPOD_CACHE`` (empty: off), else ``~/.cache/mjx_hexapod/jax``. Programs with host
-    callbacks (the native simulator's) are not cached by JAX; MJX programs are.
+    callbacks (the native simulator's) are not cached by JAX; MJX programs are. MuJoCo Warp's compiled
+    kernels (``control.mjx_impl="warp"``) go in its ``warp/`` subfolder, beside the kept traces
+    (``exported/``), so that one folder holds what a repeated run reuses; unless ``WARP_CACHE_PATH``
+    names Warp's own, or Warp was started before (then it keeps its folder, by default
+    ``~/.cache/warp``).
     """
     import os
 
@@ -77,7 +81,13 @@ def enable_compilation_cache() -> str | None:
         # 20-30 s together on 2 CPU cores, that a repeated run would otherwise compile again
         jax.config.update("jax_persistent_cache_min_compile_time_secs", 0.0)
         jax.config.update("jax_persistent_cache_min_entry_size_bytes", 0)
-    return jax.config.jax_compilation_cache_dir
+    folder = jax.config.jax_compilation_cache_dir
+    if rollout.warp_available() and "WARP_CACHE_PATH" not in os.environ:
+        from warp._src import context as warp_context
+
+        if warp_context.runtime is None:  # read by warp.init(), which makes the folder
+            rollout.mjx.warp.warp.config.kernel_cache_dir = os.path.join(folder, "warp")
+    return folder
 
 
 # ------------------------------------------------------------------ pure stages

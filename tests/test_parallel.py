@@ -153,6 +153,34 @@ def test_the_compilation_cache_keeps_small_programs_too(tmp_path):
     assert folder.is_dir() and any(folder.iterdir()), "a program that compiles in milliseconds was not cached"
 
 
+WARP_CACHE = """
+import os
+from mjx_hexapod import pipeline, rollout
+folder = pipeline.enable_compilation_cache()
+wp = rollout.mjx.warp.warp
+wp.init()
+print("WARP", os.path.relpath(wp.config.kernel_cache_dir, folder))
+"""
+
+
+def test_warp_kernels_kept_in_the_compilation_cache_folder(tmp_path):
+    """MuJoCo Warp's kernel cache is the package cache folder's ``warp/`` (one folder to keep or copy),
+    unless ``WARP_CACHE_PATH`` names another."""
+    from mjx_hexapod import rollout
+
+    if not rollout.warp_available():
+        pytest.skip("warp-lang is not installed (pip install 'mjx_hexapod[warp]')")
+    import warp
+
+    p = run_python(WARP_CACHE, {"MJX_HEXAPOD_CACHE": str(tmp_path / "cache")})
+    assert p.returncode == 0, p.stderr[-3000:]
+    assert p.stdout.split("WARP ", 1)[1].split()[0] == os.path.join("warp", warp.config.version)
+    own, other = tmp_path / "own", tmp_path / "other-cache"
+    p = run_python(WARP_CACHE, {"MJX_HEXAPOD_CACHE": str(other), "WARP_CACHE_PATH": str(own)})
+    assert p.returncode == 0, p.stderr[-3000:]
+    assert (own / warp.config.version).is_dir() and not (other / "warp").exists()
+
+
 STORED = """
 import json, os, sys
 from mjx_hexapod import pipeline
