@@ -308,9 +308,10 @@ warp-compile)
   # as "preload" left them), "serial" (fresh caches, MJX_HEXAPOD_WARP_PRELOAD=0: each module compiled when
   # first used, as before). Each under WC_LIMIT (280) s; OUT/warp_compile_REP.{json,log,_results.json}, and
   # Warp's kernel cache as "preload" left it (OUT/warp-kernel-cache.tar.xz). Needs warp-stage first.
-  # Files a run leaves outside its caches show what else a later process reuses (on one H200 a second process
-  # compiled Warp's modules 8x faster than the first, with its own empty Warp cache): listed by folder after
-  # each run; COLD=1: deleted before each run but "repeat", so that each starts as cold as the first
+  # Files a run leaves outside its caches show what else a later process reuses (NVRTC's bundled headers under
+  # /tmp: with them a later process on an H200 loaded the 43 Warp modules in 22.8 s, from its own empty Warp
+  # cache, where a machine's first took 124.6 s): listed by folder after each run; COLD=1: deleted before each
+  # run but "repeat", so that each starts as cold as the first
   warp_setup || exit 1
   touch /tmp/warp-compile-start
   new_files() {
