@@ -96,6 +96,7 @@ def stages(exp, t_begin, t_end, sampler):
                      "steps_per_s": rollouts * cfg.total_steps * gens / steady if steady else None,
                      "task_s": exp.timings.get(f"{task}_s")}
     out["transfer_s"] = exp.timings.get("transfer_s")
+    out["warp_preload_s"] = exp.timings.get("warp_preload_s")  # MuJoCo Warp's step modules (in the source's init)
     out["evaluation_s"] = exp.timings.get("evaluation_s")
     out["report_s"] = exp.timings.get("report_s")
     out["evaluation_parts"] = evaluation_parts(exp.timings)
