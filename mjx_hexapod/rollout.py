@@ -194,8 +194,8 @@ def preload_warp(workers: int | None = None) -> float:
     is compiled when its first kernel runs, one after another)."""
     wp = mjx.warp.warp
     with _WARP_PRELOAD_LOCK:
-        devices = [wp.device_from_jax(d) for d in jax.local_devices()]
-        todo = [d for d in devices if str(d) not in WARP_PRELOADED]
+        devices = {str(w): w for w in map(wp.device_from_jax, jax.local_devices())}  # CPU devices: one Warp "cpu"
+        todo = [d for name, d in devices.items() if name not in WARP_PRELOADED]
         if not todo:
             return 0.0
         workers = min(os.cpu_count() or 1, len(WARP_STEP_MODULES)) if workers is None else workers
