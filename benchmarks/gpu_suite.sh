@@ -306,7 +306,9 @@ warp-compile)
   # REPS of: "preload" (a fresh process, Warp's kernel cache and JAX's compilation cache empty, the step's Warp
   # modules compiled at once: rollout.preload_warp, the default), "repeat" (the same again with both caches
   # as "preload" left them), "serial" (fresh caches, MJX_HEXAPOD_WARP_PRELOAD=0: each module compiled when
-  # first used, as before). Each under WC_LIMIT (280) s; OUT/warp_compile_REP.{json,log,_results.json}, and
+  # first used, as before), "noautotune" (as "preload", fresh caches of its own, with XLA's GPU autotuning off:
+  # --xla_gpu_autotune_level=0; a cold paper-shaped run on Warp wrote 680 per-fusion autotuning results, and
+  # its XLA compilation took 107.7 s; not yet measured). Each under WC_LIMIT (280) s; OUT/warp_compile_REP.{json,log,_results.json}, and
   # Warp's kernel cache as "preload" left it (OUT/warp-kernel-cache.tar.xz). Needs warp-stage first.
   # Files a run leaves outside its caches show what else a later process reuses (NVRTC's bundled headers under
   # /tmp: with them a later process on an H200 loaded the 43 Warp modules in 22.8 s, from its own empty Warp
@@ -319,17 +321,19 @@ warp-compile)
       -o -path /tmp/warp-site -o -path /tmp/warp-parts \) -prune -o -type f -newer /tmp/warp-compile-start -print 2>/dev/null
   }
   for rep in ${REPS:-preload repeat serial}; do
+    xla=${XLA_FLAGS:-}
     case $rep in
       preload|repeat) pre=1; cache=preload ;;
       serial) pre=0; cache=serial ;;
-      *) echo "REPS holds preload, repeat and serial, not '$rep'"; exit 2 ;;
+      noautotune) pre=1; cache=noautotune; xla="$xla --xla_gpu_autotune_level=0" ;;
+      *) echo "REPS holds preload, repeat, serial and noautotune, not '$rep'"; exit 2 ;;
     esac
     [ "$rep" != repeat ] && rm -rf "/tmp/wc-$cache" "/tmp/jc-$cache"
     if [ "${COLD:-0}" = 1 ] && [ "$rep" != repeat ]; then
       echo "deleting $(new_files | wc -l) files written since the first run began"; new_files | xargs -r rm -f
     fi
     t=$SECONDS
-    WARP_CACHE_PATH=/tmp/wc-$cache MJX_HEXAPOD_CACHE=/tmp/jc-$cache MJX_HEXAPOD_WARP_PRELOAD=$pre \
+    XLA_FLAGS=$xla WARP_CACHE_PATH=/tmp/wc-$cache MJX_HEXAPOD_CACHE=/tmp/jc-$cache MJX_HEXAPOD_WARP_PRELOAD=$pre \
       timeout -k 10 "${WC_LIMIT:-280}" python benchmarks/compile_time.py --json "$out/warp_compile_$rep.json" -- \
       --preset paper --generations 2 --target-generations 2 --block 2 --backend mjx --control.mjx_impl warp \
       --experiment.video false --experiment.fidelity false --experiment.generalisation_terrains 0 --no-progress \
