@@ -187,7 +187,8 @@ _WARP_PRELOAD_LOCK = threading.Lock()
 
 
 def preload_warp(workers: int | None = None) -> float:
-    """Compile (or read from Warp's kernel cache, ``WARP_CACHE_PATH``) and load :data:`WARP_STEP_MODULES`
+    """Compile (or read from Warp's kernel cache: a run's is the ``warp/`` of its compilation cache folder,
+    :func:`mjx_hexapod.pipeline.enable_compilation_cache`) and load :data:`WARP_STEP_MODULES`
     on the Warp device of each local JAX device, ``workers`` modules at once (default: one a CPU core, at
     most one a module), once a process and device; the seconds it took (0.0 where done before).
     :func:`put_model` calls it for ``impl="warp"`` unless ``MJX_HEXAPOD_WARP_PRELOAD=0`` (then each module
