@@ -166,6 +166,28 @@ def test_warp_step_modules_loaded_at_once_before_the_first_rollout():
 
 
 @pytest.mark.skipif(not rollout.warp_available(), reason="warp-lang is not installed (pip install 'mjx_hexapod[warp]')")
+def test_the_warp_preload_is_put_models_unless_turned_off(monkeypatch):
+    calls = []
+    monkeypatch.setattr(rollout, "preload_warp", lambda: calls.append("preload"))
+    model = task_mod.HexapodTask("flat", 0, mh.DEFAULT, backend="native").model
+    for setting, expected in ((None, 1), ("0", 1), ("1", 2)):
+        if setting is None:
+            monkeypatch.delenv("MJX_HEXAPOD_WARP_PRELOAD", raising=False)
+        else:
+            monkeypatch.setenv("MJX_HEXAPOD_WARP_PRELOAD", setting)
+        rollout.put_model(model, "warp")
+        assert len(calls) == expected, setting
+    rollout.put_model(model, "jax")  # the JAX implementation has no Warp modules to load
+    assert len(calls) == 2
+    monkeypatch.undo()
+    # bad input named, before anything is loaded (as for a device this process has not preloaded yet)
+    monkeypatch.setattr(rollout, "WARP_PRELOADED", {})
+    with pytest.raises(ConfigError, match="workers must be 1 or more, not 0"):
+        rollout.preload_warp(workers=0)
+    assert rollout.WARP_PRELOADED == {}
+
+
+@pytest.mark.skipif(not rollout.warp_available(), reason="warp-lang is not installed (pip install 'mjx_hexapod[warp]')")
 def test_compile_time_counts_warp_module_loads_that_did_work(monkeypatch):
     # benchmarks/compile_time.py's WarpLoads: Warp calls Module.load at every launch; only a load that made a
     # module's program (compiled it or read it from the cache) is a row, tagged by whether the preload made it
