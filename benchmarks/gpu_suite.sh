@@ -100,15 +100,16 @@ python -c "import flatbuffers" 2>/dev/null || echo "note: no flatbuffers here (a
   "every process traces its MJX programs again, whatever MJX_HEXAPOD_EXPORT says"
 (nvidia-smi --query-gpu=timestamp,utilization.gpu,memory.used --format=csv,noheader -lms 500 > "$out/gpu_util.csv" 2>/dev/null) &
 sampler=$!
-# OUT/outputs.tgz where a mode leaves more than 8 files (header)
+# the 8-file limit (header): where a mode left more files in OUT, however it ended, all but its .tgz files
+# are packed in OUT/outputs.tgz
 pack_out() {
-  local n; n=$(find "$out" -maxdepth 1 -type f | wc -l)
+  local n packed; n=$(find "$out" -maxdepth 1 -type f | wc -l)
   if [ "$n" -gt 8 ]; then
-    (cd "$out" && tar czf /tmp/outputs.tgz . && find . -maxdepth 1 -type f -delete \
-      && mv /tmp/outputs.tgz . && echo "$n files in OUT: packed as outputs.tgz")
+    packed=$(cd "$out" && find . -maxdepth 1 -type f ! -name '*.tgz' -printf '%P\n')  # plain names (the README)
+    (cd "$out" && tar czf outputs.tgz $packed && rm -f $packed) && echo "$n files in OUT: packed in $out/outputs.tgz"
   fi
 }
-trap 'kill $sampler 2>/dev/null; pack_out' EXIT
+trap 'kill $sampler 2>/dev/null; wait $sampler 2>/dev/null; pack_out' EXIT
 export PYTHONPATH=$PWD PYTHONUNBUFFERED=1 MUJOCO_GL=disable MJX_HEXAPOD_CACHE=/tmp/jax-cache
 # CACHE_TGZ (header): a fresh machine of the same kind of card need not compile the study's programs again
 if [ -n "${CACHE_TGZ:-}" ]; then
@@ -316,9 +317,10 @@ warp-compile)
   # run but "repeat", so that each starts as cold as the first
   warp_setup || exit 1
   touch /tmp/warp-compile-start
-  new_files() {
+  new_files() {  # outside the runs' own folders and caches (a repeat's warm caches are never deleted)
     find / \( -path /proc -o -path /sys -o -path /dev -o -path /run -o -path "$out" -o -path '/tmp/wcomp-*' \
-      -o -path /tmp/warp-site -o -path /tmp/warp-parts \) -prune -o -type f -newer /tmp/warp-compile-start -print 2>/dev/null
+      -o -path '/tmp/wc-*' -o -path '/tmp/jc-*' -o -path /tmp/warp-site -o -path /tmp/warp-parts \) -prune \
+      -o -type f -newer /tmp/warp-compile-start -print 2>/dev/null
   }
   for rep in ${REPS:-preload repeat serial}; do
     xla=${XLA_FLAGS:-}
@@ -328,9 +330,12 @@ warp-compile)
       noautotune) pre=1; cache=noautotune; xla="$xla --xla_gpu_autotune_level=0" ;;
       *) echo "REPS holds preload, repeat, serial and noautotune, not '$rep'"; exit 2 ;;
     esac
-    [ "$rep" != repeat ] && rm -rf "/tmp/wc-$cache" "/tmp/jc-$cache"
-    if [ "${COLD:-0}" = 1 ] && [ "$rep" != repeat ]; then
-      echo "deleting $(new_files | wc -l) files written since the first run began"; new_files | xargs -r rm -f
+    if [ "$rep" != repeat ]; then
+      rm -rf "/tmp/wc-$cache" "/tmp/jc-$cache"
+      if [ "${COLD:-0}" = 1 ]; then
+        mapfile -t stale < <(new_files)
+        echo "deleting ${#stale[@]} files written since the first run began"; rm -f "${stale[@]}"
+      fi
     fi
     t=$SECONDS
     XLA_FLAGS=$xla WARP_CACHE_PATH=/tmp/wc-$cache MJX_HEXAPOD_CACHE=/tmp/jc-$cache MJX_HEXAPOD_WARP_PRELOAD=$pre \
@@ -450,10 +455,3 @@ baselines)
   echo "baselines exit $?"
   ;;
 esac
-# the 8-file limit (above): all but the .tgz files packed where a mode left more
-kill $sampler 2>/dev/null; wait $sampler 2>/dev/null
-files=("$out"/*)
-if [ ${#files[@]} -gt 8 ]; then
-  packed=$(cd "$out" && find . -maxdepth 1 -type f ! -name '*.tgz' -printf '%P\n')  # plain names (the README)
-  (cd "$out" && tar czf outputs.tgz $packed && rm -f $packed) && echo "more than 8 files: packed in $out/outputs.tgz"
-fi

@@ -82,11 +82,7 @@ def enable_compilation_cache() -> str | None:
         jax.config.update("jax_persistent_cache_min_compile_time_secs", 0.0)
         jax.config.update("jax_persistent_cache_min_entry_size_bytes", 0)
     folder = jax.config.jax_compilation_cache_dir
-    if rollout.warp_available() and "WARP_CACHE_PATH" not in os.environ:
-        from warp._src import context as warp_context
-
-        if warp_context.runtime is None:  # read by warp.init(), which makes the folder
-            rollout.mjx.warp.warp.config.kernel_cache_dir = os.path.join(folder, "warp")
+    rollout.use_warp_kernel_cache(os.path.join(folder, "warp"))
     return folder
 
 

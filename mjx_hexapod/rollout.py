@@ -182,6 +182,18 @@ WARP_STEP_MODULES = ("mujoco.mjx.warp.ffi",) + tuple(
     "mujoco.mjx.third_party.mujoco_warp._src." + m
     for m in ("smooth", "passive", "sensor", "forward", "derivative", "constraint", "solver", "support"))
 
+def use_warp_kernel_cache(folder: str) -> None:
+    """MuJoCo Warp's compiled kernels kept in ``folder`` (``pipeline.enable_compilation_cache``: its
+    ``warp/``), unless ``WARP_CACHE_PATH`` names Warp's own, Warp is not installed, or it started before
+    (then it keeps the folder it chose, by default ``~/.cache/warp``)."""
+    if not warp_available() or "WARP_CACHE_PATH" in os.environ:
+        return
+    from warp._src import context as warp_context
+
+    if warp_context.runtime is None:  # read by warp.init(), which makes the folder
+        mjx.warp.warp.config.kernel_cache_dir = folder
+
+
 WARP_PRELOADED: dict = {}  # Warp device name -> seconds its preload took (this process)
 _WARP_PRELOAD_LOCK = threading.Lock()
 

@@ -14,6 +14,8 @@ from mjx_hexapod import gaits, rollout, task as task_mod
 from mjx_hexapod.config import ConfigError, override
 
 pytestmark = pytest.mark.timeout(600)
+needs_warp = pytest.mark.skipif(not rollout.warp_available(),
+                                reason="warp-lang is not installed (pip install 'mjx_hexapod[warp]')")
 
 
 def test_the_implementation_is_validated_and_a_missing_warp_named(monkeypatch):
@@ -28,7 +30,7 @@ def _torso_paths(terrain, config, impls):
     return load_benchmark("warp_agreement").torso_paths(terrain, config, impls)
 
 
-@pytest.mark.skipif(not rollout.warp_available(), reason="warp-lang is not installed (pip install 'mjx_hexapod[warp]')")
+@needs_warp
 def test_warp_walks_the_tripod_as_native_mujoco_does_on_both_terrains():
     # One second of the tripod's walk: on the blocks MuJoCo Warp follows native MuJoCo to 0.7 mm (this
     # CPU), the JAX implementation to 1.2 mm; on flat ground to 6 mm (benchmarks/warp_agreement.py). Before the proxies' world
@@ -63,7 +65,7 @@ def test_the_worlds_of_a_call_count_the_enclosing_vmaps():
     assert seen == [5, 15, 30, 15, 20, 60]
 
 
-@pytest.mark.skipif(not rollout.warp_available(), reason="warp-lang is not installed (pip install 'mjx_hexapod[warp]')")
+@needs_warp
 def test_prefetch_threads_on_warp_only_when_asked_for(monkeypatch, tmp_path):
     # on a GPU the threads run unless MJX_HEXAPOD_PREFETCH=0; on Warp only where MJX_HEXAPOD_PREFETCH=1 asks
     # (their Warp tracing serialised by rollout.WARP_TRACE_LOCK; not yet measured on a GPU)
@@ -83,7 +85,7 @@ def test_prefetch_threads_on_warp_only_when_asked_for(monkeypatch, tmp_path):
     assert threads and sorted(exp.prefetched) == sorted(f"{name} chunk" for name in exp.tasks)
 
 
-@pytest.mark.skipif(not rollout.warp_available(), reason="warp-lang is not installed (pip install 'mjx_hexapod[warp]')")
+@needs_warp
 def test_threads_tracing_warp_rollouts_take_turns(monkeypatch):
     # Warp's binding numbers each traced call from an unlocked counter (FfiCallable.__call__): two threads
     # tracing rollouts at once must not be inside it together. Each traced Warp call is slowed down here so
@@ -137,7 +139,7 @@ def test_threads_tracing_warp_rollouts_take_turns(monkeypatch):
     assert overlaps[0] > 0
 
 
-@pytest.mark.skipif(not rollout.warp_available(), reason="warp-lang is not installed (pip install 'mjx_hexapod[warp]')")
+@needs_warp
 def test_warp_step_modules_loaded_at_once_before_the_first_rollout():
     # put_model loads rollout.WARP_STEP_MODULES (compiled in parallel, rollout.preload_warp); a rollout on the
     # blocks then loads none of them again (the hashes did not change since) and no other module of MuJoCo
@@ -165,7 +167,7 @@ def test_warp_step_modules_loaded_at_once_before_the_first_rollout():
     assert all(after[name] == before[name] for name in rollout.WARP_STEP_MODULES)
 
 
-@pytest.mark.skipif(not rollout.warp_available(), reason="warp-lang is not installed (pip install 'mjx_hexapod[warp]')")
+@needs_warp
 def test_the_warp_preload_is_put_models_unless_turned_off(monkeypatch):
     calls = []
     monkeypatch.setattr(rollout, "preload_warp", lambda: calls.append("preload"))
@@ -187,7 +189,7 @@ def test_the_warp_preload_is_put_models_unless_turned_off(monkeypatch):
     assert rollout.WARP_PRELOADED == {}
 
 
-@pytest.mark.skipif(not rollout.warp_available(), reason="warp-lang is not installed (pip install 'mjx_hexapod[warp]')")
+@needs_warp
 def test_compile_time_counts_warp_module_loads_that_did_work(monkeypatch):
     # benchmarks/compile_time.py's WarpLoads: Warp calls Module.load at every launch; only a load that made a
     # module's program (compiled it or read it from the cache) is a row, tagged by whether the preload made it
@@ -217,7 +219,7 @@ def test_compile_time_counts_warp_module_loads_that_did_work(monkeypatch):
     assert summary["modules"] == 2 and summary["seconds"] == pytest.approx(summary["preload_s"] + summary["when_first_used_s"], abs=2e-3)
 
 
-@pytest.mark.skipif(not rollout.warp_available(), reason="warp-lang is not installed (pip install 'mjx_hexapod[warp]')")
+@needs_warp
 def test_warp_on_every_block_follows_native_mujoco():
     # no window: every block a geom of the world (terrain.mjx_collision all), as native MuJoCo's model has
     # them; 6.9e-4 m over one second on this CPU
@@ -226,7 +228,7 @@ def test_warp_on_every_block_follows_native_mujoco():
     assert np.abs(paths["warp"] - paths["native"]).max() < 0.005
 
 
-@pytest.mark.skipif(not rollout.warp_available(), reason="warp-lang is not installed (pip install 'mjx_hexapod[warp]')")
+@needs_warp
 def test_warp_runs_split_over_devices_without_gathering():
     # Warp's step is a custom call XLA cannot partition: under a plain sharded jit each of the devices gathers
     # every run and simulates them all. parallel.shard_runs_map (the pipeline's chunk of a sharded Warp run)
