@@ -308,8 +308,8 @@ warp-compile)
   # modules compiled at once: rollout.preload_warp, the default), "repeat" (the same again with both caches
   # as "preload" left them), "serial" (fresh caches, MJX_HEXAPOD_WARP_PRELOAD=0: each module compiled when
   # first used, as before), "noautotune" (as "preload", fresh caches of its own, with XLA's GPU autotuning off:
-  # --xla_gpu_autotune_level=0; a cold paper-shaped run on Warp wrote 680 per-fusion autotuning results, and
-  # its XLA compilation took 107.7 s; not yet measured). Each under WC_LIMIT (280) s; OUT/warp_compile_REP.{json,log,_results.json}, and
+  # --xla_gpu_autotune_level=0; a cold paper-shaped run on Warp on an H200 wrote 680 per-fusion autotuning results,
+  # and XLA's compilation took 89.6 s of it; not yet measured). Each under WC_LIMIT (280) s; OUT/warp_compile_REP.{json,log,_results.json}, and
   # Warp's kernel cache as "preload" left it (OUT/warp-kernel-cache.tar.xz). Needs warp-stage first.
   # Files a run leaves outside its caches show what else a later process reuses (NVRTC's bundled headers under
   # /tmp: with them a later process on an H200 loaded the 43 Warp modules in 22.8 s, from its own empty Warp
