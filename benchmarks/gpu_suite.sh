@@ -44,6 +44,13 @@
 #                                                  unseen terrains off), each under a timeout (K10_LIMIT 330 s,
 #                                                  K1_LIMIT 230 s; KS="10" or "1": one of them); warp needs
 #                                                  warp-stage first and .warp-b/
+#   bash benchmarks/gpu_suite.sh native OUT [ARGS...]  # the speed issue's target 4 at K = 10: the paper's shapes
+#                                                  for 10 + 10 generations (fidelity and unseen terrains off) on
+#                                                  MJX (the JAX implementation, chunks of 5, K10_LIMIT 300 s), then
+#                                                  natively on all cores (chunks of 1, asked to stop after
+#                                                  NATIVE_STOP s, 220: a native source generation took 78 s on
+#                                                  an H100 host's 16 cores), then the rollout benchmark, native
+#                                                  at batch 1,024 and MJX at 4,096, flat and rough
 #   bash benchmarks/gpu_suite.sh warp-compile OUT [ARGS...]  # the speed issue's targets 1 and 5 on MuJoCo Warp:
 #                                                  compilation paid by a paper-shaped run (2 + 2 generations) with
 #                                                  the step's Warp modules compiled at once (the default), again
@@ -89,7 +96,7 @@
 # Every step prints as it goes and writes JSON under OUT; nvidia-smi samples the GPU every 0.5 s.
 # A device call brings back at most 8 files: where a mode leaves more, they come back packed in OUT/outputs.tgz.
 set -uo pipefail
-mode=${1:?mode: bench | paper | study | compile | baselines | fidelity-ab | report-ab | physics | precision | xla-flags | line-search | protocol | warp-compile | warp-stage | warp}
+mode=${1:?mode: bench | paper | study | compile | baselines | fidelity-ab | report-ab | physics | precision | xla-flags | line-search | protocol | native | warp-compile | warp-stage | warp}
 out=${2:?output folder}
 mkdir -p "$out"
 python -m pip install -q --no-index --no-deps .wheels/*.whl 2>&1 | tail -1
@@ -300,6 +307,23 @@ protocol)
       > "$out/protocol_${impl}_k$k.log" 2>&1
     echo "K = $k, $impl: exit $? $((SECONDS - t)) s"; tail -5 "$out/protocol_${impl}_k$k.log"
   done
+  ;;
+native)
+  # target 4 at K = 10 (header): equal settings and evaluations on both backends; the native run stops after a
+  # chunk (protocol.py --stop-after) so that its JSON keeps the generations it finished
+  off=(--experiment.fidelity false --experiment.generalisation_terrains 0)
+  t=$SECONDS
+  paper_shaped protocol_jax_k10 "${K10_LIMIT:-300}" "${off[@]}" "${@:3}" > "$out/protocol_jax_k10.log" 2>&1
+  echo "MJX: exit $? $((SECONDS - t)) s"; tail -3 "$out/protocol_jax_k10.log"
+  t=$SECONDS
+  python benchmarks/protocol.py --out /tmp/protocol_native_k10 --json "$out/protocol_native_k10.json" \
+    --stop-after "${NATIVE_STOP:-220}" --generations 10 --target-generations 10 --block 1 --backend native \
+    "${off[@]}" "${@:3}" > "$out/protocol_native_k10.log" 2>&1
+  echo "native: exit $? $((SECONDS - t)) s"; tail -3 "$out/protocol_native_k10.log"
+  cp /tmp/protocol_native_k10/metrics.jsonl "$out/protocol_native_k10_metrics.jsonl" 2>/dev/null
+  timeout -k 5 200 python benchmarks/rollout.py --batches 4096 --native-batches 1024 --terrains flat rough --repeats 3 \
+    --json "$out/rollout_native.json" > "$out/rollout_native.log" 2>&1
+  echo "rollout: exit $?"; grep "^| " "$out/rollout_native.log"
   ;;
 warp-compile)
   # the speed issue's targets 1 and 5 on MuJoCo Warp: what a paper-shaped run (2 + 2 generations, no fidelity

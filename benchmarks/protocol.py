@@ -13,7 +13,11 @@ of the steady chunks, and GPU utilisation sampled every 0.2 s by
 ``nvidia-smi`` over the whole run and per stage. ``--repeat`` runs the same
 experiment shape again for a few generations in a fresh process, to
 measure what a repeated or resumed run pays for compilation with the
-persistent compilation cache.
+persistent compilation cache. ``--stop-after S`` asks the run to stop S
+seconds in (it finishes its chunk and saves a checkpoint): the JSON then
+has the stages done so far and ``stopped`` (where it stopped), so that a run
+longer than a time limit, the native one, still leaves its figures; a
+``timeout`` that kills the process leaves none.
 """
 
 import argparse
@@ -113,7 +117,11 @@ def main():
     p.add_argument("--json", type=Path, default=None)
     p.add_argument("--repeat", type=int, default=0, metavar="GENS",
                    help="afterwards, time a fresh process running the same shapes for GENS generations per task")
+    p.add_argument("--stop-after", type=float, default=None, metavar="S",
+                   help="ask the run to stop S s after the start, after its current chunk (the JSON says where)")
     a, rest = p.parse_known_args()
+    if a.stop_after is not None and a.stop_after < 0:
+        p.error(f"--stop-after must be >= 0 seconds, not {a.stop_after}")
     sampler = GpuSampler()
     sampler.start()
     from mjx_hexapod import cli, pipeline
@@ -124,12 +132,24 @@ def main():
         shutil.rmtree(a.out)
     t_begin = time.time()
     exp = pipeline.Experiment.create(a.out, config, config.experiment.backend, progress=False)
-    res = exp.execute(handle_sigint=False)
+    timer = None
+    if a.stop_after is not None:
+        timer = threading.Timer(max(a.stop_after - (time.time() - T_START), 0.0), exp.request_stop)
+        timer.daemon = True
+        timer.start()
+    stopped = None
+    try:
+        res = exp.execute(handle_sigint=False)
+    except pipeline.Interrupted as e:  # --stop-after: the stages done so far
+        res, stopped = {}, e.stopped
+    finally:
+        if timer is not None:
+            timer.cancel()
     t_end = time.time()
     sampler.stop()
     report = {"device": str(__import__("jax").devices()[0]), "args": DEFAULT_ARGS + rest, "stages": stages(exp, t_begin, t_end, sampler),
-              "fidelity": res.get("fidelity", {}).get("overall"), "gpu_samples": sampler.samples}
-    if a.repeat:
+              "fidelity": res.get("fidelity", {}).get("overall"), "stopped": stopped, "gpu_samples": sampler.samples}
+    if a.repeat and stopped is None:
         env = dict(os.environ)
         t0 = time.time()
         sub = subprocess.run([sys.executable, __file__, "--out", str(a.out) + "-repeat", "--json", str(a.out) + "-repeat.json",

@@ -711,6 +711,11 @@ class Experiment:
         return Interrupted(stopped, f"Resume with: python experiments/transfer.py --resume "
                                     f"{parallel.named_folder(self.out)}{multi}{after}")
 
+    def request_stop(self) -> None:
+        """Ask the run to stop as a first Ctrl-C does: after the current chunk, with a checkpoint saved, where
+        :meth:`execute` raises :class:`Interrupted`. Callable from any thread (a timer, a notebook's button)."""
+        self._interrupt = True
+
     def _on_sigint(self, signum, frame) -> None:
         if self._interrupt:  # a second Ctrl-C: stop at once (the last checkpoint stays)
             raise KeyboardInterrupt

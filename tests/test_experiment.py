@@ -323,6 +323,30 @@ def test_a_sigint_after_the_shared_stop_check_stops_at_the_next_chunk(tmp_path, 
     assert checks == [False, True] and len(exp.chunk_log) == 2
 
 
+def test_protocol_benchmark_stop_after_keeps_the_stages_done(tmp_path, monkeypatch, capsys):
+    """``benchmarks/protocol.py --stop-after 0``: the run stops after its first chunk of the source (as a first
+    Ctrl-C would, ``Experiment.request_stop``), and the JSON still has that chunk's stage and says where it
+    stopped; the target task never began. A bad value is refused with the option named."""
+    from conftest import load_benchmark
+
+    protocol = load_benchmark("protocol")
+    out, js = tmp_path / "run", tmp_path / "p.json"
+    monkeypatch.setattr(sys, "argv", ["protocol.py", "--out", str(out), "--json", str(js), "--stop-after", "0",
+                                      "--preset", "smoke", "--generations", "3", "--target-generations", "1",
+                                      "--block", "1", "--backend", "native", "--experiment.fidelity", "false",
+                                      "--experiment.generalisation_terrains", "0"])
+    assert protocol.main() == 0
+    rep = json.loads(js.read_text())
+    assert rep["stopped"] == "interrupted at source generation 1; checkpoint saved."
+    assert rep["stages"]["source"]["first_chunk_generations"] == 1 and rep["stages"]["source"]["steady_generations"] == 0
+    assert "target" not in rep["stages"] and rep["fidelity"] is None
+    assert (out / "checkpoints").exists() and not (out / "results.json").exists()
+    monkeypatch.setattr(sys, "argv", ["protocol.py", "--stop-after", "-1"])
+    with pytest.raises(SystemExit):
+        protocol.main()
+    assert "--stop-after must be >= 0 seconds, not -1.0" in capsys.readouterr().err
+
+
 def test_progress_bar_names_each_number_and_the_backend_choice_is_explained():
     import io
 
