@@ -7,7 +7,9 @@
 #                                                  --target-generations 20 --block 10: at the defaults the whole run
 #                                                  takes about 17 min on an H200, more than one 10-minute command)
 #   bash benchmarks/gpu_suite.sh study  OUT [RUN [ARGS...]]  # the 20-seed study (experiments/study.py
-#                                                  --preset study ARGS), resumable: an existing RUN is continued
+#                                                  --preset study ARGS), resumable: an existing RUN is continued;
+#                                                  ARGS with --control.mjx_impl warp: on MuJoCo Warp (carry
+#                                                  .warp-b/ after warp-stage, as for `warp`)
 #   bash benchmarks/gpu_suite.sh baselines OUT [ARGS...]     # experiments/baselines.py --preset study ARGS
 #   bash benchmarks/gpu_suite.sh compile OUT [ARGS...]  # target 5: compilation paid by a first and a repeated
 #                                                  paper-shaped run, kept traces off and on (compile_time.py),
@@ -194,6 +196,8 @@ study)
       echo "unpacked $run from $STUDY_TGZ"
     fi
   fi
+  # on MuJoCo Warp (ARGS holding --control.mjx_impl warp): warp-lang as `warp` brings it (warp-stage first)
+  if [[ " ${*:4} " == *" --control.mjx_impl warp "* ]]; then warp_setup || exit 1; fi
   # PARTIAL_EVERY (header): a call cut short still returns the last copy
   (while sleep "${PARTIAL_EVERY:-40}"; do
     [ -d "$run" ] && tar czf "$out/partial.tmp" -C "$(dirname "$run")" "$(basename "$run")" 2>/dev/null \
