@@ -60,6 +60,12 @@
 #                                                  (REPS="preload repeat serial"; WC_LIMIT 280 s each; COLD=1:
 #                                                  what earlier runs wrote deleted before each but repeat); needs
 #                                                  warp-stage first and .warp-b/
+#   bash benchmarks/gpu_suite.sh warp-graph OUT  # the speed issue's target 2 on MuJoCo Warp: the CUDA graph modes of
+#                                                  MJX's Warp binding (MJX_HEXAPOD_WARP_GRAPH; GRAPHS picks them,
+#                                                  default "warp warp_staged warp_staged_ex jax jax_cmdbuf none")
+#                                                  at the strict protocol's batches (flat 2,400, rough 480) and
+#                                                  rough 4,096, a process each (GRAPH_LIMIT 150 s), with the
+#                                                  graphs each captured; needs warp-stage first and .warp-b/
 #   bash benchmarks/gpu_suite.sh warp-stage OUT  # first of two calls on one warm machine: keeps the first part of
 #                                                  warp-lang (.warp-a/, carried) under /tmp/warp-parts
 #   bash benchmarks/gpu_suite.sh warp OUT [COND...]  # the speed issue's MuJoCo Warp lever (control.mjx_impl="warp")
@@ -98,7 +104,7 @@
 # Every step prints as it goes and writes JSON under OUT; nvidia-smi samples the GPU every 0.5 s.
 # A device call brings back at most 8 files: where a mode leaves more, they come back packed in OUT/outputs.tgz.
 set -uo pipefail
-mode=${1:?mode: bench | paper | study | compile | baselines | fidelity-ab | report-ab | physics | precision | xla-flags | line-search | protocol | native | warp-compile | warp-stage | warp}
+mode=${1:?mode: bench | paper | study | compile | baselines | fidelity-ab | report-ab | physics | precision | xla-flags | line-search | protocol | native | warp-compile | warp-graph | warp-stage | warp}
 out=${2:?output folder}
 mkdir -p "$out"
 python -m pip install -q --no-index --no-deps .wheels/*.whl 2>&1 | tail -1
@@ -376,6 +382,29 @@ warp-compile)
     echo "files written since the first run began, by folder:"; new_files | sed 's|/[^/]*$||' | sort | uniq -c | sort -rn | head -12
   done
   [ -d /tmp/wc-preload ] && du -sh /tmp/wc-preload && tar cJf "$out/warp-kernel-cache.tar.xz" -C /tmp wc-preload
+  ;;
+warp-graph)
+  # K = 1 is bound by about 900 sequential steps a generation (0.58-0.69 ms a step on Warp, one H200): each
+  # step is one call of MJX's Warp binding, which in its default mode ("warp") replays a CUDA graph it captured
+  # for the step's buffer addresses (up to 32 a callable; a new address set means a new capture), "warp_staged"
+  # and "warp_staged_ex" one graph on staging buffers (copies in and out), "jax" launches the kernels on XLA's
+  # stream (jax_cmdbuf: with XLA's command buffers over custom calls, loops and conditionals, which may put the
+  # rollout's scan in one graph), "none" plain launches. rollout.py says how many graphs each captured in its
+  # first and its timed calls; the fitness digest and mean say whether a mode changed the numbers.
+  warp_setup || exit 1
+  cmd=FUSION,CUBLAS,CUBLASLT,CUSTOM_CALL,CUDNN,DYNAMIC_SLICE_FUSION,WHILE,CONDITIONAL
+  for g in ${GRAPHS:-warp warp_staged warp_staged_ex jax jax_cmdbuf none}; do
+    mode=${g%_cmdbuf}; xenv=(-u XLA_FLAGS)  # an XLA_FLAGS of blanks makes XLA abort (xla-flags above)
+    [ "$g" = jax_cmdbuf ] && xenv=("XLA_FLAGS=--xla_gpu_enable_command_buffer=$cmd")
+    for spec in "flat 2400" "rough 480 4096"; do
+      set -- $spec
+      t=$SECONDS
+      env "${xenv[@]}" MJX_HEXAPOD_WARP_GRAPH="$mode" timeout -k 5 "${GRAPH_LIMIT:-150}" python benchmarks/rollout.py \
+        --batches "${@:2}" --native-batches --terrains "$1" --repeats 3 --set 'control.mjx_impl="warp"' \
+        --json "$out/graph_${g}_$1.json" > "$out/graph_${g}_$1.log" 2>&1
+      echo "$g $1: exit $? $((SECONDS - t)) s"; grep -A1 "^| mjx" "$out/graph_${g}_$1.log"
+    done
+  done
   ;;
 warp-stage)
   mkdir -p /tmp/warp-parts && cp .warp-a/* /tmp/warp-parts/ && ls -l /tmp/warp-parts

@@ -16,7 +16,10 @@ of its fitness array (``fitness_sha``) and its mean, so settings that must not
 change the numbers (``XLA_FLAGS``, printed) can be compared bit for bit where
 a process's numbers repeat (on this CPU; not on an H100, where the same
 settings gave other digests from one process to the next:
-docs/performance.md, target 2).
+docs/performance.md, target 2). On MuJoCo Warp (``--set
+control.mjx_impl='"warp"'``) a row also says how many CUDA graphs Warp
+captured in the first call and in the timed ones, under the graph mode
+``MJX_HEXAPOD_WARP_GRAPH`` names (``mjx_hexapod.rollout.WARP_GRAPH_MODES``).
 """
 
 import argparse
@@ -37,6 +40,34 @@ from mjx_hexapod.genome import Chromosome
 from mjx_hexapod.task import HexapodTask
 
 
+class WarpCaptures:
+    """How many CUDA graphs MJX's Warp binding captured (``warp.ScopedCapture`` entered: a capture, then its
+    replays, in the graph modes that capture, ``rollout.WARP_GRAPH_MODES``), counted by patching that class.
+    A step that captures again at every call instead of replaying its graph shows as captures in the timed
+    calls; on a CPU nothing is captured."""
+
+    def __init__(self):
+        self.count, self.installed = 0, False
+
+    def install(self) -> bool:
+        if not self.installed and rollout.warp_available():
+            import warp
+
+            outer, base = self, warp.ScopedCapture
+
+            class Counting(base):
+                def __enter__(self):
+                    outer.count += 1
+                    return super().__enter__()
+
+            warp.ScopedCapture = Counting  # MJX's binding looks it up at each capture (warp._src.jax.ffi)
+            self.installed = True
+        return self.installed
+
+
+WARP_CAPTURES = WarpCaptures()
+
+
 def population(batch, config):
     pop = operators.init_population(jax.random.key(batch), config, n=min(batch, 4096))
     reps = -(-batch // pop.length.shape[0])
@@ -49,14 +80,20 @@ def bench(backend, terrain_name, batch, config, repeats):
     off = jnp.zeros((batch, 3), jnp.float32)
     fn = jax.jit(lambda t, c, o: t.rollout(c, o)) if backend == "mjx" else (lambda t, c, o: t.rollout(c, o))
     run = lambda: jax.block_until_ready(fn(task, chrom, off))
+    warp = backend == "mjx" and config.control.mjx_impl == "warp" and WARP_CAPTURES.install()
+    c0 = WARP_CAPTURES.count
     t0 = time.perf_counter()
     traj = run()
     first = time.perf_counter() - t0
+    c1 = WARP_CAPTURES.count
     times = []
     for _ in range(repeats):
         t0 = time.perf_counter()
         traj = run()
         times.append(time.perf_counter() - t0)
+    # Warp's CUDA graphs (its graph mode: MJX_HEXAPOD_WARP_GRAPH, unset = MJX's choice)
+    graphs = {"warp_graph_mode": os.environ.get("MJX_HEXAPOD_WARP_GRAPH") or "mjx default",
+              "warp_captures_first_call": c1 - c0, "warp_captures_timed_calls": WARP_CAPTURES.count - c1} if warp else {}
     from mjx_hexapod.fitness import fitness
 
     f = fitness(jax.tree.map(np.asarray, traj), config, task.area_half_width, task.launch_height)
@@ -70,7 +107,7 @@ def bench(backend, terrain_name, batch, config, repeats):
             "steps": config.total_steps, "first_call_s": round(first, 2), "median_s": round(med, 4),
             "steps_per_s": (batch - bad) * config.total_steps / med, "failed": bad,
             "solver_iterations": config.control.solver_iterations, "ls_iterations": config.control.ls_iterations,
-            "timestep": config.control.timestep}
+            "timestep": config.control.timestep, **graphs}
 
 
 def profile(terrain_name, batch, config, repeats=5):
@@ -159,6 +196,10 @@ def main():
                     print(f"| {backend} | {terrain_name} | {kind if backend == 'mjx' else 'full'} | {b} | "
                           f"{r['steps_per_s']:,.0f} | {r['median_s']} | {r['first_call_s']} | {r['failed']} | "
                           f"{r['fitness_sha']} |", flush=True)
+                    if "warp_graph_mode" in r:
+                        print(f"  Warp graph mode {r['warp_graph_mode']}: graphs captured in the first call "
+                              f"{r['warp_captures_first_call']}, in the {a.repeats} timed calls "
+                              f"{r['warp_captures_timed_calls']}", flush=True)
                     if a.json:
                         with open(a.json, "w") as fh:
                             json.dump(rows, fh, indent=1)

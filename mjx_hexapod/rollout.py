@@ -149,15 +149,35 @@ def warp_available() -> bool:
     return mjx.warp.warp is not None and mjx.warp.mujoco_warp is not None
 
 
+# How MJX's Warp binding runs a step's kernels on a GPU (warp.JaxCallableGraphMode), a speed knob that does
+# not change the physics: "warp" (MJX's default on a GPU: Warp captures a CUDA graph and replays it while the
+# step's buffers keep their addresses, up to 32 graphs a callable), "warp_staged" / "warp_staged_ex" (one
+# graph on staging buffers, the step's arrays copied in and out inside / outside it), "jax" (the kernels
+# launched on XLA's stream, where XLA's command buffers may capture them with the loop around them; MJX's
+# choice on a CPU), "none" (plain launches). Chosen by MJX_HEXAPOD_WARP_GRAPH; unset: MJX's choice.
+WARP_GRAPH_MODES = ("warp", "warp_staged", "warp_staged_ex", "jax", "none")
+
+
+def warp_graph_mode():
+    """``MJX_HEXAPOD_WARP_GRAPH`` as a ``warp.JaxCallableGraphMode`` (None where unset: MJX's choice)."""
+    name = os.environ.get("MJX_HEXAPOD_WARP_GRAPH", "")
+    if not name:
+        return None
+    if name not in WARP_GRAPH_MODES:
+        raise ConfigError(f"MJX_HEXAPOD_WARP_GRAPH={name!r}: allowed {', '.join(WARP_GRAPH_MODES)} (or unset)")
+    return getattr(mjx.warp.warp.JaxCallableGraphMode, name.upper())
+
+
 def put_model(model: mujoco.MjModel, impl: str = "jax"):
     """The MJX copy of ``model`` in implementation ``impl`` (``control.mjx_impl``: "jax" or "warp"), on this
     process's first device (``put_model``'s default, ``jax.devices()[0]``, is process 0's where several
-    processes run)."""
+    processes run); on Warp with the CUDA graph mode :func:`warp_graph_mode` names."""
     if impl == "warp" and not warp_available():
         raise ConfigError("control.mjx_impl='warp' needs the warp-lang package (pip install 'mjx_hexapod[warp]'); "
                           "allowed without it: 'jax'")
+    graph = {"graph_mode": warp_graph_mode()} if impl == "warp" else {}
     with contextlib.redirect_stdout(io.StringIO()):  # Warp prints its banner on first use
-        mx = mjx.put_model(model, device=jax.local_devices()[0], impl=impl)
+        mx = mjx.put_model(model, device=jax.local_devices()[0], impl=impl, **graph)
     if impl == "warp":
         if os.environ.get("MJX_HEXAPOD_WARP_PRELOAD", "1") != "0":
             preload_warp()

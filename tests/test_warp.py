@@ -190,6 +190,50 @@ def test_the_warp_preload_is_put_models_unless_turned_off(monkeypatch):
 
 
 @needs_warp
+def test_warp_graph_mode_is_chosen_by_its_environment_variable(monkeypatch):
+    """``MJX_HEXAPOD_WARP_GRAPH`` picks the CUDA graph mode of MJX's Warp binding (a speed knob): each allowed
+    name reaches the model, unset leaves MJX's choice (on a CPU: JAX's), the JAX implementation ignores it,
+    and a bad name is refused with the variable and the allowed names."""
+    import warp as wp
+
+    monkeypatch.setattr(rollout, "preload_warp", lambda: None)
+    model = task_mod.HexapodTask("flat", 0, mh.DEFAULT, backend="native").model
+    for name in rollout.WARP_GRAPH_MODES:
+        monkeypatch.setenv("MJX_HEXAPOD_WARP_GRAPH", name)
+        assert rollout.put_model(model, "warp").opt._impl.graph_mode == getattr(wp.JaxCallableGraphMode, name.upper())
+    rollout.put_model(model, "jax")  # no graph mode there
+    monkeypatch.delenv("MJX_HEXAPOD_WARP_GRAPH")
+    assert rollout.warp_graph_mode() is None
+    assert rollout.put_model(model, "warp").opt._impl.graph_mode == wp.JaxCallableGraphMode.JAX  # MJX on a CPU
+    monkeypatch.setenv("MJX_HEXAPOD_WARP_GRAPH", "staged")
+    with pytest.raises(ConfigError, match="MJX_HEXAPOD_WARP_GRAPH='staged': allowed warp, warp_staged, "
+                                          "warp_staged_ex, jax, none"):
+        rollout.put_model(model, "warp")
+
+
+@needs_warp
+def test_rollout_benchmark_counts_the_cuda_graphs_warp_captures(monkeypatch):
+    """``benchmarks/rollout.py``'s WarpCaptures counts each ``warp.ScopedCapture`` entered (how MJX's binding
+    captures a step's CUDA graph; none on a CPU, so a stand-in base class here), and the patch is undone."""
+    import warp
+
+    class StandIn:
+        def __enter__(self):
+            return self
+
+        def __exit__(self, *exc):
+            return False
+
+    monkeypatch.setattr(warp, "ScopedCapture", StandIn)
+    counter = load_benchmark("rollout").WarpCaptures()
+    assert counter.install() and counter.install()  # once only
+    for _ in range(3):
+        with warp.ScopedCapture():
+            pass
+    assert counter.count == 3 and issubclass(warp.ScopedCapture, StandIn) and warp.ScopedCapture is not StandIn
+
+
+@needs_warp
 def test_compile_time_counts_warp_module_loads_that_did_work(monkeypatch):
     # benchmarks/compile_time.py's WarpLoads: Warp calls Module.load at every launch; only a load that made a
     # module's program (compiled it or read it from the cache) is a row, tagged by whether the preload made it
