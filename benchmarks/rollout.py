@@ -41,8 +41,8 @@ from mjx_hexapod.task import HexapodTask
 
 
 class WarpCaptures:
-    """How many CUDA graphs MJX's Warp binding captured (``warp.ScopedCapture`` entered: a capture, then its
-    replays, in the graph modes that capture, ``rollout.WARP_GRAPH_MODES``), counted by patching that class.
+    """How many CUDA graphs MJX's Warp binding captured (each ``warp.ScopedCapture`` entered, in the graph modes
+    that capture, ``rollout.WARP_GRAPH_MODES``; a replayed graph is not counted), by patching that class.
     A step that captures again at every call instead of replaying its graph shows as captures in the timed
     calls; on a CPU nothing is captured."""
 
