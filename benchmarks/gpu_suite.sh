@@ -76,6 +76,7 @@
 #                                                  .warp-b/ carried (warp-lang's second part; docs/gpu.md, "MuJoCo
 #                                                  Warp") and warp-stage run just before on the same machine;
 #                                                  WARP_ALL=1: rough also with every block (no window);
+#                                                  WARP_ROLLOUTS=0: the fall rates alone;
 #                                                  FALL_RATE_BEFORE=S: the fall rates only if under S seconds
 #                                                  have passed (330; on one H200 the rollouts took 175 s, and
 #                                                  98 s with Warp's kernels compiled by an earlier process)
@@ -157,10 +158,16 @@ paper_shaped() {
   cp "/tmp/$name/metrics.jsonl" "$out/${name}_metrics.jsonl" 2>/dev/null
   return $rc
 }
+# From .cond/COND.tgz where a call carries one (docs/gpu.md: a call that carries warp-lang's part has no room
+# for docs/data/), else from the kept study in docs/data/.
 unpack_condition() {
   mkdir -p /tmp/precision
-  [ -d "/tmp/precision/gpu-study-full/$1" ] || tar xzf docs/data/gpu-study-full-run.tgz -C /tmp/precision \
-    --exclude='*/checkpoints/*' "gpu-study-full/$1"
+  [ -d "/tmp/precision/gpu-study-full/$1" ] && return 0
+  if [ -f ".cond/$1.tgz" ]; then
+    tar xzf ".cond/$1.tgz" -C /tmp/precision
+  else
+    tar xzf docs/data/gpu-study-full-run.tgz -C /tmp/precision --exclude='*/checkpoints/*' "gpu-study-full/$1"
+  fi
 }
 # COND's validated gaits on MJX with PHYSICS (JSON), from its native fall_rate64.json's starts:
 # OUT/fall_rate64_COND_mjx_NAME.{json,log}
@@ -415,6 +422,8 @@ warp)
   # Warp first in each pair (a failure shows at once), the JAX baseline after it in the same command;
   # WARP_ALL=1: also every block a collider may touch, no window (terrain.mjx_collision all)
   specs=("rough 4096 window rough" "flat 16384 window flat")
+  # WARP_ROLLOUTS=0: no rollout rows, only the fall rates (target 3 was measured on an H100 and an H200)
+  [ "${WARP_ROLLOUTS:-1}" = 0 ] && specs=()
   [ "${WARP_ALL:-0}" = 1 ] && specs+=("rough 4096 all rough_all")
   # WARP_ITER8=1: rough again at 8 Newton iterations, where Warp follows native MuJoCo (benchmarks/warp_agreement.py)
   [ "${WARP_ITER8:-0}" = 1 ] && specs+=("rough 4096 window rough_iter8 control.solver_iterations=8")
