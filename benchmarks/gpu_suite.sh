@@ -50,9 +50,9 @@
 #                                                  for 10 + 10 generations (fidelity and unseen terrains off) on
 #                                                  MJX (the JAX implementation, chunks of 5, K10_LIMIT 300 s), then
 #                                                  natively on all cores (chunks of 1, asked to stop after
-#                                                  NATIVE_STOP s, 220: a native source generation took 78 s on
-#                                                  an H100 host's 16 cores), then the rollout benchmark, native
-#                                                  at batch 1,024 and MJX at 4,096, flat and rough
+#                                                  NATIVE_STOP s, 180: a native source generation took 78 s on
+#                                                  an H100 host's 16 cores); ROLLOUTS=1: then the rollout
+#                                                  benchmark, native at batch 1,024 and MJX at 4,096
 #   bash benchmarks/gpu_suite.sh warp-compile OUT [ARGS...]  # the speed issue's targets 1 and 5 on MuJoCo Warp:
 #                                                  compilation paid by a paper-shaped run (2 + 2 generations) with
 #                                                  the step's Warp modules compiled at once (the default), again
@@ -333,14 +333,18 @@ native)
   paper_shaped protocol_jax_k10 "${K10_LIMIT:-300}" "${off[@]}" "${@:3}" > "$out/protocol_jax_k10.log" 2>&1
   echo "MJX: exit $? $((SECONDS - t)) s"; tail -3 "$out/protocol_jax_k10.log"
   t=$SECONDS
-  python benchmarks/protocol.py --out /tmp/protocol_native_k10 --json "$out/protocol_native_k10.json" \
-    --stop-after "${NATIVE_STOP:-220}" --generations 10 --target-generations 10 --block 1 --backend native \
+  # a chunk is one native generation (78 s on an H100 host); the timeout only guards against a hang
+  timeout -s INT -k 20 $(( ${NATIVE_STOP:-180} + 100 )) python benchmarks/protocol.py --out /tmp/protocol_native_k10 \
+    --json "$out/protocol_native_k10.json" --stop-after "${NATIVE_STOP:-180}" --generations 10 --target-generations 10 --block 1 --backend native \
     "${off[@]}" "${@:3}" > "$out/protocol_native_k10.log" 2>&1
   echo "native: exit $? $((SECONDS - t)) s"; tail -3 "$out/protocol_native_k10.log"
   cp /tmp/protocol_native_k10/metrics.jsonl "$out/protocol_native_k10_metrics.jsonl" 2>/dev/null
-  timeout -k 5 200 python benchmarks/rollout.py --batches 4096 --native-batches 1024 --terrains flat rough --repeats 3 \
-    --json "$out/rollout_native.json" > "$out/rollout_native.log" 2>&1
-  echo "rollout: exit $?"; grep "^| " "$out/rollout_native.log"
+  # ROLLOUTS=1: then the rollout rows (78 s on an H100; the two runs take about 500 s)
+  if [ "${ROLLOUTS:-0}" = 1 ]; then
+    timeout -k 5 200 python benchmarks/rollout.py --batches 4096 --native-batches 1024 --terrains flat rough \
+      --repeats 3 --json "$out/rollout_native.json" > "$out/rollout_native.log" 2>&1
+    echo "rollout: exit $?"; grep "^| " "$out/rollout_native.log"
+  fi
   ;;
 warp-compile)
   # the speed issue's targets 1 and 5 on MuJoCo Warp: what a paper-shaped run (2 + 2 generations, no fidelity
