@@ -210,7 +210,9 @@ study)
     fi
   fi
   # on MuJoCo Warp (ARGS holding --control.mjx_impl warp): warp-lang as `warp` brings it (warp-stage first)
-  if [[ " ${*:4} " == *" --control.mjx_impl warp "* ]]; then warp_setup || exit 1; fi
+  if [[ " ${*:4} " == *" --control.mjx_impl warp "* || " ${*:4} " == *" --control.mjx_impl=warp "* ]]; then
+    warp_setup || exit 1
+  fi
   # PARTIAL_EVERY (header): a call cut short still returns the last copy
   (while sleep "${PARTIAL_EVERY:-40}"; do
     [ -d "$run" ] && tar czf "$out/partial.tmp" -C "$(dirname "$run")" "$(basename "$run")" 2>/dev/null \
@@ -334,11 +336,9 @@ native)
   echo "MJX: exit $? $((SECONDS - t)) s"; tail -3 "$out/protocol_jax_k10.log"
   t=$SECONDS
   # a chunk is one native generation (78 s on an H100 host); the timeout only guards against a hang
-  timeout -s INT -k 20 $(( ${NATIVE_STOP:-180} + 100 )) python benchmarks/protocol.py --out /tmp/protocol_native_k10 \
-    --json "$out/protocol_native_k10.json" --stop-after "${NATIVE_STOP:-180}" --generations 10 --target-generations 10 --block 1 --backend native \
-    "${off[@]}" "${@:3}" > "$out/protocol_native_k10.log" 2>&1
+  paper_shaped protocol_native_k10 $(( ${NATIVE_STOP:-180} + 100 )) "${off[@]}" --block 1 --backend native \
+    --stop-after "${NATIVE_STOP:-180}" "${@:3}" > "$out/protocol_native_k10.log" 2>&1
   echo "native: exit $? $((SECONDS - t)) s"; tail -3 "$out/protocol_native_k10.log"
-  cp /tmp/protocol_native_k10/metrics.jsonl "$out/protocol_native_k10_metrics.jsonl" 2>/dev/null
   # ROLLOUTS=1: then the rollout rows (78 s on an H100; the two runs take about 500 s)
   if [ "${ROLLOUTS:-0}" = 1 ]; then
     timeout -k 5 200 python benchmarks/rollout.py --batches 4096 --native-batches 1024 --terrains flat rough \

@@ -68,6 +68,13 @@ class WarpCaptures:
 WARP_CAPTURES = WarpCaptures()
 
 
+def warp_graph_name(mx) -> str:
+    """The CUDA graph mode a Warp model runs its step with, by its name in ``rollout.WARP_GRAPH_MODES``."""
+    import warp
+
+    return warp.JaxCallableGraphMode(int(mx.opt._impl.graph_mode)).name.lower()
+
+
 def population(batch, config):
     pop = operators.init_population(jax.random.key(batch), config, n=min(batch, 4096))
     reps = -(-batch // pop.length.shape[0])
@@ -91,9 +98,9 @@ def bench(backend, terrain_name, batch, config, repeats):
         t0 = time.perf_counter()
         traj = run()
         times.append(time.perf_counter() - t0)
-    # Warp's CUDA graphs (its graph mode: MJX_HEXAPOD_WARP_GRAPH, unset = MJX's choice)
-    graphs = {"warp_graph_mode": os.environ.get("MJX_HEXAPOD_WARP_GRAPH") or "mjx default",
-              "warp_captures_first_call": c1 - c0, "warp_captures_timed_calls": WARP_CAPTURES.count - c1} if warp else {}
+    # Warp's CUDA graphs, under the graph mode the model was made with (rollout.warp_graph_mode)
+    graphs = {"warp_graph_mode": warp_graph_name(task.mx), "warp_captures_first_call": c1 - c0,
+              "warp_captures_timed_calls": WARP_CAPTURES.count - c1} if warp else {}
     from mjx_hexapod.fitness import fitness
 
     f = fitness(jax.tree.map(np.asarray, traj), config, task.area_half_width, task.launch_height)

@@ -154,7 +154,8 @@ def warp_available() -> bool:
 # step's buffers keep their addresses, up to 32 graphs a callable), "warp_staged" / "warp_staged_ex" (one
 # graph on staging buffers, the step's arrays copied in and out inside / outside it), "jax" (the kernels
 # launched on XLA's stream, where XLA's command buffers may capture them with the loop around them; MJX's
-# choice on a CPU), "none" (plain launches). Chosen by MJX_HEXAPOD_WARP_GRAPH; unset: MJX's choice.
+# choice on a CPU), "none" (plain launches). Chosen by MJX_HEXAPOD_WARP_GRAPH; unset: MJX's choice. On a CPU
+# Warp takes "jax" and "none" only (the others fail at the first call: "not supported for JAX CPU FFI calls").
 WARP_GRAPH_MODES = ("warp", "warp_staged", "warp_staged_ex", "jax", "none")
 
 
@@ -201,6 +202,7 @@ def put_model(model: mujoco.MjModel, impl: str = "jax"):
 WARP_STEP_MODULES = ("mujoco.mjx.warp.ffi",) + tuple(
     "mujoco.mjx.third_party.mujoco_warp._src." + m
     for m in ("smooth", "passive", "sensor", "forward", "derivative", "constraint", "solver", "support"))
+
 
 def use_warp_kernel_cache(folder: str) -> None:
     """MuJoCo Warp's compiled kernels kept in ``folder`` (``pipeline.enable_compilation_cache``: its
