@@ -8,7 +8,8 @@
 #                                                  takes about 17 min on an H200, more than one 10-minute command)
 #   bash benchmarks/gpu_suite.sh study  OUT [RUN [ARGS...]]  # the 20-seed study (experiments/study.py
 #                                                  --preset study ARGS), resumable: an existing RUN is continued;
-#                                                  ARGS with --control.mjx_impl warp: on MuJoCo Warp (carry
+#                                                  ARGS with --control.mjx_impl warp, or WARP=1 (the preset's
+#                                                  "auto" then finds warp-lang): on MuJoCo Warp (carry
 #                                                  .warp-b/ after warp-stage, as for `warp`)
 #   bash benchmarks/gpu_suite.sh baselines OUT [ARGS...]     # experiments/baselines.py --preset study ARGS
 #   bash benchmarks/gpu_suite.sh compile OUT [ARGS...]  # target 5: compilation paid by a first and a repeated
@@ -209,8 +210,9 @@ study)
       echo "unpacked $run from $STUDY_TGZ"
     fi
   fi
-  # on MuJoCo Warp (ARGS holding --control.mjx_impl warp): warp-lang as `warp` brings it (warp-stage first)
-  if [[ " ${*:4} " == *" --control.mjx_impl warp "* || " ${*:4} " == *" --control.mjx_impl=warp "* ]]; then
+  # on MuJoCo Warp (ARGS holding --control.mjx_impl warp, or WARP=1: the preset's control.mjx_impl "auto"
+  # then picks Warp): warp-lang as `warp` brings it (warp-stage first)
+  if [ "${WARP:-0}" = 1 ] || [[ " ${*:4} " == *" --control.mjx_impl warp "* || " ${*:4} " == *" --control.mjx_impl=warp "* ]]; then
     warp_setup || exit 1
   fi
   # PARTIAL_EVERY (header): a call cut short still returns the last copy

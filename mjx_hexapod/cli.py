@@ -27,9 +27,13 @@ PRESETS = {
     # 3.0 M steps/s measured for flat ground on one H100 (docs/performance.md); with one trial the source is
     # 8.6e8 steps and the target (both conditions) 1.7e9. Measured on one H100 (2026-12-16, docs/performance.md):
     # the default condition in 1,075 s with compilation, evaluation and report, in three resumed calls.
+    # On a GPU with warp-lang installed the study runs on MuJoCo Warp (control.mjx_impl "auto"): on one H200
+    # the default condition took 549 s there, its gaits as faithful natively as the JAX implementation's
+    # (docs/performance.md, "The study on MuJoCo Warp"); --control.mjx_impl jax for the JAX one (as the
+    # kept study in docs/data/gpu-study-full ran: a condition added to it needs that to share its tasks).
     "study": {"experiment.seeds": 20, "experiment.source_trials": 1, "mgg.families": 10,
               "experiment.generations": 100, "experiment.target_generations": 100, "experiment.block": 50,
-              "experiment.checkpoint_every": 50},
+              "experiment.checkpoint_every": 50, "control.mjx_impl": "auto"},
     # A few minutes on a 2-core CPU (native backend).
     "quick": {"experiment.seeds": 3, "experiment.source_trials": 2, "experiment.generations": 40,
               "experiment.target_generations": 40, "experiment.block": 10, "experiment.checkpoint_every": 10,
@@ -146,10 +150,17 @@ def config_from_args(args: argparse.Namespace) -> Config:
 
 def check_resume_options(args: argparse.Namespace, stored: Config) -> None:
     """Refuse config options that differ from a resumed run's config, naming them."""
+    from mjx_hexapod.task import resolve_mjx_impl
+
     flat = {f"{s}.{k}": v for s, sec in stored.to_dict().items() for k, v in sec.items()}
-    differ = {k: (flat[k], v) for k, v in given_options(args).items() if flat[k] != tuplify(v)}
+    given = given_options(args)
+    shown = {k: repr(v) for k, v in given.items()}
+    if given.get("control.mjx_impl") == "auto":  # compared as what "auto" chooses here
+        given["control.mjx_impl"] = resolve_mjx_impl(override(stored, {"control.mjx_impl": "auto"})).control.mjx_impl
+        shown["control.mjx_impl"] = f"'auto' (here {given['control.mjx_impl']!r})"
+    differ = [k for k, v in given.items() if flat[k] != tuplify(v)]
     if differ and not args.allow_config_change:
-        named = ", ".join(f"{k}: run {a!r} vs given {b!r}" for k, (a, b) in differ.items())
+        named = ", ".join(f"{k}: run {flat[k]!r} vs given {shown[k]}" for k in differ)
         raise RunFolderError(f"--resume {args.resume}: the run folder was made with another config ({named}); "
                              "a resumed run keeps its stored config (pass --allow-config-change to ignore "
                              "these options and continue with the stored config)")

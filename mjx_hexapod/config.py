@@ -18,7 +18,7 @@ from typing import Any, Mapping
 
 # control.matmul_precision: the names jax.default_matmul_precision takes ("default": leave JAX's own)
 MATMUL_PRECISIONS = ("default", "tensorfloat32", "float32")
-MJX_IMPLS = ("jax", "warp")
+MJX_IMPLS = ("jax", "warp", "auto")
 
 
 class ConfigError(ValueError):
@@ -92,9 +92,11 @@ class ControlConfig:
                                          "TensorFloat-32 tensor cores on NVIDIA GPUs since Ampere, float32 on "
                                          "a CPU; what every run saved before 2026-12-23 used); the native "
                                          "backend is float64 whatever it says")
-    mjx_impl: str = F("jax", "implementation of the mjx backend: 'jax' (MJX in JAX) or 'warp' (MuJoCo Warp "
+    mjx_impl: str = F("jax", "implementation of the mjx backend: 'jax' (MJX in JAX), 'warp' (MuJoCo Warp "
                              "through MJX, NVIDIA GPUs; needs the warp-lang package: pip install "
-                             "'mjx_hexapod[warp]'); docs/performance.md, 'MuJoCo Warp'")
+                             "'mjx_hexapod[warp]'), or 'auto' (warp where JAX sees a GPU and warp-lang "
+                             "imports, jax otherwise; a run folder's config.json holds the one chosen, and the "
+                             "study preset's default); docs/performance.md, 'MuJoCo Warp'")
     timing: str = F("posture", "'posture': every posture lasts posture_duration (the cycle grows with n); "
                                "'cycle': the cycle lasts cycle_period whatever n")
     posture_duration: float = F(0.2, "time to reach one posture [s] (timing 'posture')")

@@ -45,7 +45,7 @@ from mjx_hexapod.genome import Chromosome
 from mjx_hexapod.programs import StoredProgram
 from mjx_hexapod.operators import init_population
 from mjx_hexapod.store import RunFolderError, RunStore
-from mjx_hexapod.task import HexapodTask, resolve_backend
+from mjx_hexapod.task import HexapodTask, mjx_impl_note, resolve_backend, resolve_mjx_impl
 from mjx_hexapod.transfer import initial_population
 
 TASKS = ("source", "target")
@@ -318,6 +318,9 @@ class Experiment:
                                  "donor gives the source task too (it is the same one), so name one folder")
             source_from = scratch_from
         backend = resolve_backend(backend)
+        # control.mjx_impl "auto" resolved before anything compares or stores the config: config.json says
+        # which implementation ran, and a resumed run keeps it
+        requested, config = config, resolve_mjx_impl(config)
         check_processes(config, backend, tasks, scratch_from is not None)
         prefetch_wanted()  # a bad MJX_HEXAPOD_PREFETCH is refused before the folder is made
         # read the donor before the folder is made: a refusal leaves nothing behind; one checkpoint of a
@@ -331,6 +334,9 @@ class Experiment:
         if scratch is not None:
             store.update_meta(scratch_from={"folder": str(Path(scratch_from).resolve()), "checkpoint": int(donated[0])})
         exp = cls(store, backend, **kw)
+        note = mjx_impl_note(requested, config)
+        if note:
+            exp.log(note)
         if scratch is not None:
             exp.scratch = scratch
             exp.timings["scratch_from"] = str(scratch_from)

@@ -116,9 +116,15 @@ def run_study(out, base: Config, conditions, backend: str = "auto", progress: bo
     from mjx_hexapod import parallel, pipeline
     from mjx_hexapod.config import scratch_differences
     from mjx_hexapod.store import RunFolderError, RunStore, check_new_folder
-    from mjx_hexapod.task import resolve_backend
+    from mjx_hexapod.task import mjx_impl_note, resolve_backend, resolve_mjx_impl
 
     backend = resolve_backend(backend)
+    # control.mjx_impl "auto" (the study preset's) resolved once, so that every condition's config, and the
+    # donor comparisons between them, name the implementation that runs
+    requested, base = base, resolve_mjx_impl(base)
+    note = mjx_impl_note(requested, base)
+    if note and parallel.is_primary():
+        log(note)
     primary = parallel.is_primary()
     names = list(CONDITIONS)
     out = Path(out)

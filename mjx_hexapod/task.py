@@ -47,6 +47,31 @@ def resolve_backend(backend: str) -> str:
     return backend
 
 
+def resolve_mjx_impl(config: Config) -> Config:
+    """``config`` with ``control.mjx_impl="auto"`` made ``"warp"`` (MuJoCo Warp) where JAX sees a GPU and
+    warp-lang imports, ``"jax"`` otherwise; any other config unchanged. Runs and studies resolve it before
+    their folder is made, so config.json says which implementation ran and a resumed run keeps it. Warp is
+    chosen on the evidence of docs/performance.md, "The study on MuJoCo Warp": at the study's size its
+    gaits, simulated again natively, drop and fail as the JAX implementation's do, in less wall time."""
+    if config.control.mjx_impl != "auto":
+        return config
+    gpu = any(d.platform == "gpu" for d in jax.devices())
+    return config.replace(control=dataclasses.replace(
+        config.control, mjx_impl="warp" if gpu and rollout.warp_available() else "jax"))
+
+
+def mjx_impl_note(requested: Config, resolved: Config) -> str | None:
+    """A line saying what ``control.mjx_impl="auto"`` chose and why; None where it was not "auto"."""
+    if requested.control.mjx_impl != "auto":
+        return None
+    if resolved.control.mjx_impl == "warp":
+        return "control.mjx_impl auto: MuJoCo Warp (JAX sees a GPU and warp-lang is installed)"
+    gpu = any(d.platform == "gpu" for d in jax.devices())
+    return ("control.mjx_impl auto: the JAX implementation (" +
+            ("warp-lang is not installed: pip install 'mjx_hexapod[warp]' for MuJoCo Warp, about 3x the "
+             "rollouts a second on an H100)" if gpu else "no GPU: MuJoCo Warp runs on NVIDIA GPUs") + ")")
+
+
 class _Native:
     """The native simulator's host objects; compared by identity (each task its own callback)."""
 
@@ -84,7 +109,7 @@ class HexapodTask:
 
                 _xla_guard.serialise_cpu_pool()
             mjx_model = robot.make_model(terrain, self.seed, config, window=window) if window else self.model
-            impl = config.control.mjx_impl
+            impl = resolve_mjx_impl(config).control.mjx_impl
             self.mx = rollout.put_model(mjx_model, impl)
             self.ground = rollout.ground_for(mjx_model, terrain_mod.block_table(self.seed, config) if window else None,
                                              impl)

@@ -13,16 +13,20 @@ from mjx_hexapod.config import override
 
 def test_study_continues_runs_one_condition_and_reports(smoke_run, tmp_path):
     """CI size: the shared smoke run stands in for a finished ``default`` condition; ``share0`` runs (smaller)."""
+    # control.mjx_impl "auto" (the study preset's) is resolved once for every condition: on this CPU the JAX
+    # implementation, which share0's stored config names
     base = override(cli.preset_config("smoke"), {"experiment.generations": 2, "experiment.target_generations": 2,
-                                                  "experiment.generalisation_terrains": 0})
+                                                  "experiment.generalisation_terrains": 0,
+                                                  "control.mjx_impl": "auto"})
     out = tmp_path / "study"
     shutil.copytree(smoke_run[0], out / "default")
     logs = []
     index = study.run_study(out, base, ["default", "share0"], "native", progress=False, log=logs.append)
     assert any(line.startswith("default: done already") for line in logs)
+    assert any(line.startswith("control.mjx_impl auto: the JAX implementation") for line in logs)
     assert set(index["conditions"]) == {"default", "share0"} and index["conditions"]["share0"]["wall_s"] > 0
     share0 = json.loads((out / "share0" / "results.json").read_text())
-    assert share0["config"]["transfer"]["n_transfer"] == 0
+    assert share0["config"]["transfer"]["n_transfer"] == 0 and share0["config"]["control"]["mjx_impl"] == "jax"
     # with nothing transferred the two conditions of a seed start from the same population: no jumpstart
     assert share0["metrics"]["jumpstart"]["per_seed"] == [0.0, 0.0]
     # nor at the end: the transfer runs are the scratch runs, so their validated best gaits and scores agree
@@ -116,7 +120,7 @@ def test_study_runs_conditions_resumes_and_reports(tmp_path):
     index = study.run_study(out, base, ["default", "share0"], "native", progress=False, log=logs.append)
     assert set(index["conditions"]) == {"default", "share0"}
     share0 = json.loads((out / "share0" / "results.json").read_text())
-    assert share0["config"]["transfer"]["n_transfer"] == 0
+    assert share0["config"]["transfer"]["n_transfer"] == 0 and share0["config"]["control"]["mjx_impl"] == "jax"
     # with nothing transferred the two conditions of a seed start from the same population: no jumpstart
     assert share0["metrics"]["jumpstart"]["per_seed"] == [0.0, 0.0]
     # nor at the end: the transfer runs are the scratch runs, so their validated best gaits and scores agree
@@ -203,7 +207,9 @@ def test_the_physics_conditions_give_the_physics_their_kept_study_runs_had():
     from mjx_hexapod.store import RunStore
 
     kept = Path(__file__).resolve().parents[1] / "docs" / "data" / "gpu-study-full"
-    base = cli.preset_config("study")
+    from mjx_hexapod.task import resolve_mjx_impl
+
+    base = resolve_mjx_impl(cli.preset_config("study"))  # on this CPU the JAX implementation, as the kept runs
     for name in ("torque1.5", "iter4_torque1.0", "samples2"):
         ran = dataclasses.asdict(RunStore.open(kept / name).config)
         now = dataclasses.asdict(study.condition_config(base, name))

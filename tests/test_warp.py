@@ -26,6 +26,48 @@ def test_the_implementation_is_validated_and_a_missing_warp_named(monkeypatch):
         task_mod.HexapodTask("flat", 0, override(mh.DEFAULT, {"control.mjx_impl": "warp"}), backend="mjx")
 
 
+class _Gpu:
+    platform = "gpu"
+
+
+def test_auto_picks_warp_on_a_gpu_with_warp_lang_and_jax_otherwise(monkeypatch):
+    auto = override(mh.DEFAULT, {"control.mjx_impl": "auto"})
+    # this CPU: the JAX implementation, with or without warp-lang, and a note saying why
+    assert task_mod.resolve_mjx_impl(auto).control.mjx_impl == "jax"
+    assert "no GPU" in task_mod.mjx_impl_note(auto, task_mod.resolve_mjx_impl(auto))
+    # a config naming an implementation is left as it is, and gets no note
+    warp = override(mh.DEFAULT, {"control.mjx_impl": "warp"})
+    assert task_mod.resolve_mjx_impl(warp) is warp and task_mod.mjx_impl_note(warp, warp) is None
+    monkeypatch.setattr(task_mod.jax, "devices", lambda *a: [_Gpu()])
+    for installed, impl, said in ((True, "warp", "MuJoCo Warp"), (False, "jax", "warp-lang is not installed")):
+        monkeypatch.setattr(rollout, "warp_available", lambda: installed)
+        resolved = task_mod.resolve_mjx_impl(auto)
+        assert resolved.control.mjx_impl == impl and resolved.replace(control=auto.control) == auto
+        assert said in task_mod.mjx_impl_note(auto, resolved)
+
+
+def test_a_run_and_a_study_store_the_implementation_auto_chose(tmp_path):
+    """config.json holds "jax" or "warp", never "auto": a resumed run keeps what it started with, and a
+    resume that passes --control.mjx_impl auto again is compared as what auto chooses here."""
+    from mjx_hexapod import cli, pipeline
+    from mjx_hexapod.store import RunStore
+
+    assert cli.preset_config("study").control.mjx_impl == "auto"
+    cfg = override(cli.preset_config("smoke"), {"control.mjx_impl": "auto"})
+    lines = []
+    pipeline.Experiment.create(tmp_path / "run", cfg, "native", progress=False, log=lines.append)
+    assert RunStore.open(tmp_path / "run").config.control.mjx_impl == "jax"
+    assert any(line.startswith("control.mjx_impl auto: the JAX implementation") for line in lines)
+    args = cli.build_parser("").parse_args(["--resume", str(tmp_path / "run"), "--control.mjx_impl", "auto"])
+    cli.check_resume_options(args, RunStore.open(tmp_path / "run").config)  # no refusal
+    stored_warp = override(RunStore.open(tmp_path / "run").config, {"control.mjx_impl": "warp"})
+    with pytest.raises(cli.RunFolderError, match=r"control\.mjx_impl: run 'warp' vs given 'auto' \(here 'jax'\)"):
+        cli.check_resume_options(args, stored_warp)
+    args = cli.build_parser("").parse_args(["--resume", str(tmp_path / "run"), "--control.mjx_impl", "warp"])
+    with pytest.raises(cli.RunFolderError, match=r"control\.mjx_impl: run 'jax' vs given 'warp'"):
+        cli.check_resume_options(args, RunStore.open(tmp_path / "run").config)
+
+
 def _torso_paths(terrain, config, impls):
     return load_benchmark("warp_agreement").torso_paths(terrain, config, impls)
 
