@@ -450,7 +450,8 @@ def results_markdown(results: dict, figures_dir: Path | None = None, title: str 
         lines += [f"## {label}", "",
                   f"{seeds} seeds x {e.get('source_trials', '?')} source trials, K = {cfg.get('mgg', {}).get('families', '?')} "
                   f"families, {len(res['evaluations']) - 1} + {len(res['target']['evaluations']) - 1} generations, "
-                  f"{res['evaluations'][-1]} evaluations per source run, backend {res['backend']}; "
+                  f"{res['evaluations'][-1]} evaluations per source run, backend {res['backend']}"
+                  f"{' (MuJoCo Warp)' if res['backend'] == 'mjx' and cfg.get('control', {}).get('mjx_impl') == 'warp' else ''}; "
                   f"{fidelity_line(res)}.", "",
                   CLAIMS_HEADER, "|---|---|---|"]
         for claim, ours, holds in claim_rows(res):

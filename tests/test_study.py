@@ -217,6 +217,15 @@ def test_the_physics_conditions_give_the_physics_their_kept_study_runs_had():
             assert now[section] == ran[section], (name, section)
 
 
+def test_the_report_names_mujoco_warp_where_a_run_simulated_on_it(smoke_run, tmp_path):
+    results = study.load_results([smoke_run[0]])
+    (label, res), = results.items()
+    assert "(MuJoCo Warp)" not in study.results_markdown(results, tmp_path / "img")
+    res = {**res, "backend": "mjx", "config": {**res["config"], "control": {**res["config"]["control"],
+                                                                              "mjx_impl": "warp"}}}
+    assert "backend mjx (MuJoCo Warp);" in study.results_markdown({label: res}, tmp_path / "img")
+
+
 def test_second_look_compares_the_re_simulated_best_gaits_pairwise():
     """Hand-made fidelity records: transfer better by GA fitness, equal once re-simulated."""
     from scipy.stats import wilcoxon
