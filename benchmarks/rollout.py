@@ -37,7 +37,7 @@ import numpy as np
 from mjx_hexapod import operators, rollout
 from mjx_hexapod.config import DEFAULT, override
 from mjx_hexapod.genome import Chromosome
-from mjx_hexapod.task import HexapodTask
+from mjx_hexapod.task import HexapodTask, resolve_mjx_impl
 
 
 class WarpCaptures:
@@ -182,6 +182,7 @@ def main():
     p.add_argument("--json", default=None, help="also write the rows to this file")
     a = p.parse_args()
     base = override(DEFAULT, {"control.episode_time": a.episode_time, "control.settle_time": 0.2, **parse_sets(a.set)})
+    base = resolve_mjx_impl(base)  # control.mjx_impl "auto": the implementation it picks here, as a run does
     if a.profile and base.control.mjx_impl != "jax":
         p.error(f"--profile times the parts of the JAX implementation's step; control.mjx_impl="
                 f"{base.control.mjx_impl!r} runs its step as one call (allowed with --profile: 'jax')")
