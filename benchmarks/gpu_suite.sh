@@ -63,7 +63,8 @@
 #                                                  warp-stage first and .warp-b/
 #   bash benchmarks/gpu_suite.sh warp-graph OUT  # the speed issue's target 2 on MuJoCo Warp: the CUDA graph modes of
 #                                                  MJX's Warp binding (MJX_HEXAPOD_WARP_GRAPH; GRAPHS picks them,
-#                                                  default "warp warp_staged warp_staged_ex jax jax_cmdbuf none")
+#                                                  default "warp warp_staged warp_staged_ex none"; "jax" and
+#                                                  "jax_cmdbuf" failed on an H200, docs/performance.md)
 #                                                  at the strict protocol's batches (flat 2,400, rough 480) and
 #                                                  rough 4,096, a process each (GRAPH_LIMIT 150 s), with the
 #                                                  graphs each captured; needs warp-stage first and .warp-b/
@@ -406,7 +407,7 @@ warp-graph)
   # first and its timed calls; the fitness digest and mean say whether a mode changed the numbers.
   warp_setup || exit 1
   cmd=FUSION,CUBLAS,CUBLASLT,CUSTOM_CALL,CUDNN,DYNAMIC_SLICE_FUSION,WHILE,CONDITIONAL
-  for g in ${GRAPHS:-warp warp_staged warp_staged_ex jax jax_cmdbuf none}; do
+  for g in ${GRAPHS:-warp warp_staged warp_staged_ex none}; do
     mode=${g%_cmdbuf}; xenv=(-u XLA_FLAGS)  # an XLA_FLAGS of blanks makes XLA abort (xla-flags above)
     [ "$g" = jax_cmdbuf ] && xenv=("XLA_FLAGS=--xla_gpu_enable_command_buffer=$cmd")
     for spec in "flat 2400" "rough 480 4096"; do

@@ -155,7 +155,9 @@ def warp_available() -> bool:
 # graph on staging buffers, the step's arrays copied in and out inside / outside it), "jax" (the kernels
 # launched on XLA's stream, where XLA's command buffers may capture them with the loop around them; MJX's
 # choice on a CPU), "none" (plain launches). Chosen by MJX_HEXAPOD_WARP_GRAPH; unset: MJX's choice. On a CPU
-# Warp takes "jax" and "none" only (the others fail at the first call: "not supported for JAX CPU FFI calls").
+# Warp takes "jax" and "none" only (the others fail at the first call: "not supported for JAX CPU FFI calls");
+# on a GPU "jax" fails at the first call (an H200: CUDA_ERROR_NOT_SUPPORTED creating a child graph node, as
+# MJX's own test notes; docs/performance.md, "Warp's CUDA graph modes").
 WARP_GRAPH_MODES = ("warp", "warp_staged", "warp_staged_ex", "jax", "none")
 
 
