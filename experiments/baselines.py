@@ -22,6 +22,7 @@ from pathlib import Path
 import mjx_hexapod  # noqa: F401  (applies the CPU hang guard before jax starts)
 from mjx_hexapod import baselines, cli
 from mjx_hexapod.config import ConfigError
+from mjx_hexapod.task import resolve_mjx_impl
 from mjx_hexapod.store import RunFolderError, check_new_folder
 
 
@@ -36,7 +37,8 @@ def main(argv=None) -> int:
     if args.merge:
         return merge(args.merge, Path(args.out) if args.out else None)
     try:
-        config = cli.config_from_args(args)
+        # control.mjx_impl "auto" (the study preset's) as a run resolves it: the saved config names what ran
+        config = resolve_mjx_impl(cli.config_from_args(args))
         out = Path(args.out) if args.out else Path("runs") / "baselines"
         check_new_folder(out)
     except (ConfigError, RunFolderError) as err:

@@ -47,9 +47,11 @@ def test_script_runs_mgg_and_evosax_at_equal_evaluations(tmp_path):
     p = subprocess.run([sys.executable, str(ROOT / "experiments" / "baselines.py"), "--preset", "smoke",
                         "--backend", "native", "--no-progress", "--seeds", "2", "--source-trials", "1",
                         "--generations", "2", "--tasks", "source", "--strategies", "CMA_ES", "SimpleGA",
-                        "--out", str(out)], capture_output=True, text=True, timeout=400, env=script_env(), cwd=ROOT)
+                        "--control.mjx_impl", "auto", "--out", str(out)],
+                       capture_output=True, text=True, timeout=400, env=script_env(), cwd=ROOT)
     assert p.returncode == 0, p.stderr[-3000:]
     res = json.loads((out / "baselines.json").read_text())
+    assert res["config"]["control"]["mjx_impl"] == "jax"  # "auto" saved as what it chose on this CPU
     budget = 20 + 2 * 1 * (4 + 2)  # smoke: 4 children and the 2 re-evaluated parents a generation
     assert res["budget"] == budget and res["runs"] == 2
     rows = res["tasks"]["source"]
