@@ -168,9 +168,9 @@ def check_resume_options(args: argparse.Namespace, stored: Config) -> None:
 
 def backend_note(requested: str, resolved: str) -> str | None:
     """A line explaining the backend choice, or a warning where it will be slow."""
-    import jax
+    from mjx_hexapod.task import gpu_visible
 
-    gpu = any(d.platform == "gpu" for d in jax.devices())
+    gpu = gpu_visible()
     if requested == "auto":
         return ("backend auto: JAX sees a GPU, so MJX (batched rollouts on the GPU)" if gpu else
                 "backend auto: no GPU visible to JAX, so the native MuJoCo simulator (several times faster than "

@@ -122,10 +122,10 @@ def run_study(out, base: Config, conditions, backend: str = "auto", progress: bo
     # control.mjx_impl "auto" (the study preset's) resolved once, so that every condition's config, and the
     # donor comparisons between them, name the implementation that runs
     requested, base = base, resolve_mjx_impl(base)
-    note = mjx_impl_note(requested, base)
-    if note and parallel.is_primary():
-        log(note)
     primary = parallel.is_primary()
+    note = mjx_impl_note(requested, base)
+    if note and primary:
+        log(note)
     names = list(CONDITIONS)
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
@@ -447,11 +447,12 @@ def results_markdown(results: dict, figures_dir: Path | None = None, title: str 
         cfg = res.get("config", {})
         e = cfg.get("experiment", {})
         seeds = len(res["source"]["best"])
+        warp = res["backend"] == "mjx" and cfg.get("control", {}).get("mjx_impl") == "warp"
         lines += [f"## {label}", "",
                   f"{seeds} seeds x {e.get('source_trials', '?')} source trials, K = {cfg.get('mgg', {}).get('families', '?')} "
                   f"families, {len(res['evaluations']) - 1} + {len(res['target']['evaluations']) - 1} generations, "
                   f"{res['evaluations'][-1]} evaluations per source run, backend {res['backend']}"
-                  f"{' (MuJoCo Warp)' if res['backend'] == 'mjx' and cfg.get('control', {}).get('mjx_impl') == 'warp' else ''}; "
+                  f"{' (MuJoCo Warp)' if warp else ''}; "
                   f"{fidelity_line(res)}.", "",
                   CLAIMS_HEADER, "|---|---|---|"]
         for claim, ours, holds in claim_rows(res):

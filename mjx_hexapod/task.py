@@ -38,10 +38,15 @@ CPU_DISPATCH_INLINE = _xla_guard.sync_cpu_dispatch()  # the native backend's cal
 CPU_CLIENT_GUARDED = _xla_guard.guard_cpu_client()  # jaxlib 0.10: the CPU client starts on one core (item 2)
 
 
+def gpu_visible() -> bool:
+    """Whether JAX sees a GPU: what ``"auto"`` (the backend, ``control.mjx_impl``) decides by."""
+    return any(d.platform == "gpu" for d in jax.devices())
+
+
 def resolve_backend(backend: str) -> str:
     """``"auto"`` is MJX where JAX sees a GPU, the native simulator otherwise."""
     if backend == "auto":
-        return "mjx" if any(d.platform == "gpu" for d in jax.devices()) else "native"
+        return "mjx" if gpu_visible() else "native"
     if backend not in rollout.BACKENDS:
         raise ConfigError(f"backend={backend!r} is not allowed: 'auto', 'mjx' or 'native'")
     return backend
@@ -55,9 +60,8 @@ def resolve_mjx_impl(config: Config) -> Config:
     gaits, simulated again natively, drop and fail as the JAX implementation's do, in less wall time."""
     if config.control.mjx_impl != "auto":
         return config
-    gpu = any(d.platform == "gpu" for d in jax.devices())
     return config.replace(control=dataclasses.replace(
-        config.control, mjx_impl="warp" if gpu and rollout.warp_available() else "jax"))
+        config.control, mjx_impl="warp" if gpu_visible() and rollout.warp_available() else "jax"))
 
 
 def mjx_impl_note(requested: Config, resolved: Config) -> str | None:
@@ -66,10 +70,9 @@ def mjx_impl_note(requested: Config, resolved: Config) -> str | None:
         return None
     if resolved.control.mjx_impl == "warp":
         return "control.mjx_impl auto: MuJoCo Warp (JAX sees a GPU and warp-lang is installed)"
-    gpu = any(d.platform == "gpu" for d in jax.devices())
     return ("control.mjx_impl auto: the JAX implementation (" +
             ("warp-lang is not installed: pip install 'mjx_hexapod[warp]' for MuJoCo Warp, about 3x the "
-             "rollouts a second on an H100)" if gpu else "no GPU: MuJoCo Warp runs on NVIDIA GPUs") + ")")
+             "rollouts a second on an H100)" if gpu_visible() else "no GPU: MuJoCo Warp runs on NVIDIA GPUs") + ")")
 
 
 class _Native:
