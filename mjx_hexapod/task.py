@@ -72,7 +72,7 @@ def mjx_impl_note(requested: Config, resolved: Config) -> str | None:
         return "control.mjx_impl auto: MuJoCo Warp (JAX sees a GPU and warp-lang is installed)"
     return ("control.mjx_impl auto: the JAX implementation (" +
             ("warp-lang is not installed: pip install 'mjx_hexapod[warp]' for MuJoCo Warp, about 3x the "
-             "rollouts a second on an H100)" if gpu_visible() else "no GPU: MuJoCo Warp runs on NVIDIA GPUs") + ")")
+             "rollouts a second on an H200)" if gpu_visible() else "no GPU: MuJoCo Warp runs on NVIDIA GPUs") + ")")
 
 
 class _Native:
