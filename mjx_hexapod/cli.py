@@ -29,7 +29,8 @@ PRESETS = {
     # the default condition in 1,075 s with compilation, evaluation and report, in three resumed calls.
     # On a GPU with warp-lang installed the study runs on MuJoCo Warp (control.mjx_impl "auto"): on one H200
     # the default condition took 549 s there, its gaits as faithful natively as the JAX implementation's
-    # (docs/performance.md, "The study on MuJoCo Warp"); --control.mjx_impl jax for the JAX one (as the
+    # (docs/performance.md, "The study on MuJoCo Warp"), and on one H100 this preset as it is took 479 s in
+    # one call ("The study preset on one H100"); --control.mjx_impl jax for the JAX one (as the
     # kept study in docs/data/gpu-study-full ran: a condition added to it needs that to share its tasks).
     "study": {"experiment.seeds": 20, "experiment.source_trials": 1, "mgg.families": 10,
               "experiment.generations": 100, "experiment.target_generations": 100, "experiment.block": 50,
