@@ -29,13 +29,24 @@ the report adds no MJX compilation.
 :func:`evaluate_run` also makes the rollouts the videos show: each is
 simulated once, natively, with its states recorded, scored by the same
 fitness, and rendered from exactly those states.
+
+Inside a run (:meth:`mjx_hexapod.pipeline.Experiment.execute`) each finished
+part of this evaluation (the validation, the initial populations' look, the
+fidelity checks, the unseen terrains) is kept in the run folder's
+``evaluation/`` until ``results.json`` is written, so that a run stopped
+during its evaluation redoes only the parts it had not finished when it is
+resumed (:func:`kept_part`).
 """
 
 from __future__ import annotations
 
 import contextlib
 import dataclasses
+import hashlib
+import json
+import pickle
 import time
+from pathlib import Path
 from typing import NamedTuple
 
 import jax
@@ -45,7 +56,7 @@ import numpy as np
 from mjx_hexapod.config import Config, override
 from mjx_hexapod.fitness import CAUSES, Fitness
 from mjx_hexapod.genome import Chromosome, concatenate
-from mjx_hexapod.programs import StoredProgram
+from mjx_hexapod.programs import StoredProgram, _keep, code_hash
 from mjx_hexapod.task import HexapodTask
 
 FIDELITY_ITERATIONS = 50
@@ -63,6 +74,51 @@ def timed(experiment, name: str):
         timings = getattr(experiment, "timings", None)
         if timings is not None:
             timings[name] = round(timings.get(name, 0.0) + time.time() - t0, 3)
+
+
+def run_fingerprint(experiment) -> str:
+    """What an evaluation part depends on: the package's code and versions, the config, the backend, and every
+    generation's record of the search (a run resumed from its checkpoints to the same end has the same record)."""
+    h = hashlib.sha256(code_hash().encode())
+    h.update(json.dumps(experiment.config.to_dict(), sort_keys=True, default=str).encode())
+    h.update(str(experiment.backend).encode())
+    for name in sorted(experiment.history):
+        for field in sorted(experiment.history[name]):
+            h.update(f"{name}.{field}".encode())
+            h.update(np.ascontiguousarray(experiment.history[name][field]).tobytes())
+    features = getattr(experiment, "features", None)
+    if features is not None:
+        h.update(np.ascontiguousarray(np.asarray(features)).tobytes())
+    return h.hexdigest()
+
+
+def kept_part(keep, name: str, fingerprint: str, compute, experiment=None):
+    """Part ``name`` of a run's evaluation: read back from ``keep/name.pkl`` where an interrupted evaluation of
+    the same run (``fingerprint``, :func:`run_fingerprint`) left it, else ``compute()``, kept there for a resume
+    (written whole or not at all; a folder that cannot be written keeps nothing). ``keep`` None: computed,
+    nothing kept. A part read back is named in
+    ``experiment.timings["evaluation_kept"]``; its own timings are those of the call that computed it."""
+    if keep is None:
+        return compute()
+    path = Path(keep) / f"{name}.pkl"
+    if path.exists():
+        try:
+            with path.open("rb") as f:
+                saved = pickle.load(f)
+        except Exception:  # a part from another version of the package, or unreadable: computed again
+            saved = None
+        if isinstance(saved, dict) and saved.get("fingerprint") == fingerprint:
+            timings = getattr(experiment, "timings", None)
+            if timings is not None:
+                timings.setdefault("evaluation_kept", []).append(name)
+                timings.update(saved.get("timings", {}))
+            return saved["value"]
+    before = dict(getattr(experiment, "timings", None) or {})
+    value = jax.device_get(compute())
+    after = getattr(experiment, "timings", None) or {}
+    _keep(path, pickle.dumps({"fingerprint": fingerprint, "value": value,
+                              "timings": {k: v for k, v in after.items() if before.get(k) != v}}))
+    return value
 
 
 def converged_config(config: Config) -> Config:
@@ -493,16 +549,24 @@ def report_key(config: Config):
     return jax.random.fold_in(jax.random.key(config.experiment.terrain_seed), 99)
 
 
-def evaluate_run(experiment) -> dict:
-    """Every simulation the report needs, after the search: returns a dict of plain arrays and records."""
+def evaluate_run(experiment, keep=None) -> dict:
+    """Every simulation the report needs, after the search: returns a dict of plain arrays and records.
+    ``keep``: a folder where each finished part is kept for a resumed run (:func:`kept_part`); None keeps none."""
     cfg = experiment.config
     e = cfg.experiment
     key = report_key(cfg)
+    fingerprint = run_fingerprint(experiment) if keep is not None else ""
+
+    def part(name, compute):
+        return kept_part(keep, name, fingerprint, compute, experiment)
+
     groups = best_gaits(experiment)
     record = None
     if "target" in experiment.tasks and experiment.states.get("target") is not None and e.validation_starts > 0:
-        with timed(experiment, "validation_s"):
-            validated, record = validate(experiment, validation_key(cfg))
+        def validation():
+            with timed(experiment, "validation_s"):
+                return validate(experiment, validation_key(cfg))
+        validated, record = part("validation", validation)
         groups.update(validated)
     out = {"best": {n: (t, jax.tree.map(np.asarray, g), np.asarray(f)) for n, (t, g, f) in groups.items()}}
     if record is not None:
@@ -512,10 +576,12 @@ def evaluate_run(experiment) -> dict:
     if e.fidelity:
         looked = dict(groups)
         if "features" in out:
-            with timed(experiment, "initial_check_s"):
-                initial, out["initial_check"] = initial_best(experiment)
+            def initial_look():
+                with timed(experiment, "initial_check_s"):
+                    return initial_best(experiment)
+            initial, out["initial_check"] = part("initial_check", initial_look)
             looked.update(initial)
-        out["fidelity"] = fidelity_checks(looked, experiment, jax.random.fold_in(key, 1))
+        out["fidelity"] = part("fidelity", lambda: fidelity_checks(looked, experiment, jax.random.fold_in(key, 1)))
     if "target" in experiment.tasks and e.generalisation_terrains > 0:
         fid = out.get("fidelity")
         if fid is not None:
@@ -523,7 +589,7 @@ def evaluate_run(experiment) -> dict:
                                      for n in ("target_transfer", "target_scratch")}
         else:
             both = concatenate([groups["target_transfer"][1], groups["target_scratch"][1]])
-            g = generalisation(experiment, both, jax.random.fold_in(key, 2))
+            g = part("generalisation", lambda: generalisation(experiment, both, jax.random.fold_in(key, 2)))
             out["generalisation"] = {"target_transfer": g[:e.seeds], "target_scratch": g[e.seeds:]}
     if e.video:
         out["videos"] = {}

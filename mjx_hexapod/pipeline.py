@@ -26,6 +26,7 @@ from __future__ import annotations
 import dataclasses
 import math
 import os
+import shutil
 import signal
 import sys
 import threading
@@ -773,7 +774,8 @@ class Experiment:
             return None
         try:
             t0 = time.time()
-            evals = evaluation.evaluate_run(self)
+            # each finished part kept in evaluation/ until results.json is written: a resume redoes the rest only
+            evals = evaluation.evaluate_run(self, keep=self.store.path / "evaluation")
             self.timings["evaluation_s"] = round(time.time() - t0, 3)
             t0 = time.time()
             results = analysis.results(self.history, self.config, self.tasks, evals, self.backend)
@@ -785,9 +787,10 @@ class Experiment:
         except KeyboardInterrupt:
             # every generation is in the last checkpoint; without results.json a resume redoes only this part
             raise self._interrupted("interrupted during the final evaluation and report (every generation is "
-                                    "saved; no results.json written).",
-                                    " (it redoes the evaluation and the report only)") from None
+                                    "saved, and the evaluation's finished parts; no results.json written).",
+                                    " (it redoes the unfinished parts of the evaluation and the report only)") from None
         self.store.write_json("results.json", results)
+        shutil.rmtree(self.store.path / "evaluation", ignore_errors=True)  # in results.json now
         self.store.close()
         parallel.wait_for_all("mjx_hexapod report")
         return results

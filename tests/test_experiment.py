@@ -199,7 +199,7 @@ def test_a_sigint_during_the_final_evaluation_stops_cleanly_without_a_report(ref
     (out / "results.json").unlink()
     checkpoints = sorted(p.name for p in (out / "checkpoints").iterdir())
 
-    def interrupted(exp):
+    def interrupted(exp, **kw):
         raise KeyboardInterrupt
 
     monkeypatch.setattr(evaluation, "evaluate_run", interrupted)
@@ -209,6 +209,58 @@ def test_a_sigint_during_the_final_evaluation_stops_cleanly_without_a_report(ref
     assert f"--resume {out}" in str(err.value)
     assert not (out / "results.json").exists()
     assert sorted(p.name for p in (out / "checkpoints").iterdir()) == checkpoints  # nothing ran, nothing lost
+
+
+def test_a_run_stopped_during_its_evaluation_redoes_only_the_parts_it_had_not_finished(reference, tmp_path,
+                                                                                      monkeypatch):
+    """The evaluation's finished parts are kept in evaluation/ until results.json is written: stopped in the
+    unseen terrains, the resume reads the validation back instead of running it, and the results are those of
+    a run never stopped."""
+    from mjx_hexapod import evaluation, pipeline
+
+    out = tmp_path / "run"
+    shutil.copytree(reference[0], out)
+    (out / "results.json").unlink()
+    unseen = evaluation.generalisation
+
+    def stopped(*args, **kw):
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(evaluation, "generalisation", stopped)
+    exp = pipeline.Experiment.resume(out, progress=False, log=lambda *a: None)
+    with pytest.raises(pipeline.Interrupted, match="the evaluation's finished parts"):
+        exp.execute(handle_sigint=False)
+    assert sorted(p.name for p in (out / "evaluation").iterdir()) == ["validation.pkl"]
+    assert not (out / "results.json").exists()
+
+    def validated_again(*args, **kw):
+        raise AssertionError("the kept validation was run again")
+
+    monkeypatch.setattr(evaluation, "generalisation", unseen)
+    monkeypatch.setattr(evaluation, "validate", validated_again)
+    results = pipeline.Experiment.resume(out, progress=False, log=lambda *a: None).execute(handle_sigint=False)
+    assert comparable(out) == comparable(reference[0])
+    assert results["timings"]["evaluation_kept"] == ["validation"] and "validation_s" in results["timings"]
+    assert results["validation"] == json.loads((reference[0] / "results.json").read_text())["validation"]
+    assert not (out / "evaluation").exists()  # in results.json now
+
+
+def test_a_kept_evaluation_part_is_used_only_for_the_same_run(tmp_path):
+    from mjx_hexapod.evaluation import kept_part
+
+    calls = []
+
+    def compute():
+        calls.append(1)
+        return {"gaits": ("target", np.arange(3.0)), "n": len(calls)}
+
+    first = kept_part(tmp_path, "part", "run-a", compute)
+    assert kept_part(tmp_path, "part", "run-a", compute)["n"] == first["n"] == 1 and len(calls) == 1
+    assert kept_part(tmp_path, "part", "run-b", compute)["n"] == 2  # another run state: computed again
+    (tmp_path / "part.pkl").write_bytes(b"not a pickle")
+    assert kept_part(tmp_path, "part", "run-b", compute)["n"] == 3  # unreadable: computed again, not an error
+    assert kept_part(None, "part", "run-b", compute)["n"] == 4 and sorted(p.name for p in tmp_path.iterdir()) == [
+        "part.pkl"]
 
 
 def test_corrupt_latest_checkpoint_falls_back(reference, tmp_path):
