@@ -83,7 +83,7 @@ def run_fingerprint(experiment) -> str:
     h.update(json.dumps(experiment.config.to_dict(), sort_keys=True, default=str).encode())
     h.update(str(experiment.backend).encode())
     for name in sorted(experiment.history):
-        for field in sorted(experiment.history[name]):
+        for field in sorted(experiment.history[name] or ()):  # None: a task this run does not have
             h.update(f"{name}.{field}".encode())
             h.update(np.ascontiguousarray(experiment.history[name][field]).tobytes())
     features = getattr(experiment, "features", None)
