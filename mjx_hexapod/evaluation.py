@@ -100,6 +100,9 @@ def kept_part(keep, name: str, fingerprint: str, compute, experiment=None):
     ``experiment.timings["evaluation_kept"]``; its own timings are those of the call that computed it."""
     if keep is None:
         return compute()
+    timings = getattr(experiment, "timings", None)
+    if timings is None:
+        timings = {}
     path = Path(keep) / f"{name}.pkl"
     if path.exists():
         try:
@@ -108,16 +111,13 @@ def kept_part(keep, name: str, fingerprint: str, compute, experiment=None):
         except Exception:  # a part from another version of the package, or unreadable: computed again
             saved = None
         if isinstance(saved, dict) and saved.get("fingerprint") == fingerprint:
-            timings = getattr(experiment, "timings", None)
-            if timings is not None:
-                timings.setdefault("evaluation_kept", []).append(name)
-                timings.update(saved.get("timings", {}))
+            timings.setdefault("evaluation_kept", []).append(name)
+            timings.update(saved.get("timings", {}))
             return saved["value"]
-    before = dict(getattr(experiment, "timings", None) or {})
+    before = dict(timings)
     value = jax.device_get(compute())
-    after = getattr(experiment, "timings", None) or {}
     _keep(path, pickle.dumps({"fingerprint": fingerprint, "value": value,
-                              "timings": {k: v for k, v in after.items() if before.get(k) != v}}))
+                              "timings": {k: v for k, v in timings.items() if before.get(k) != v}}))
     return value
 
 
