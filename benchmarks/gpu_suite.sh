@@ -47,9 +47,10 @@
 #                                                  unseen terrains off), each under a timeout (K10_LIMIT 330 s,
 #                                                  K1_LIMIT 230 s; KS="10" or "1": one of them); warp needs
 #                                                  warp-stage first and .warp-b/
-#   bash benchmarks/gpu_suite.sh native OUT [ARGS...]  # the speed issue's target 4 at K = 10: the paper's shapes
+#   bash benchmarks/gpu_suite.sh native OUT [ARGS...]  # the speed issue's target 4 at K = 10 (KS="1" or "10 1": the
+#                                                  strict K = 1 too): the paper's shapes
 #                                                  for 10 + 10 generations (fidelity and unseen terrains off) on
-#                                                  MJX (the JAX implementation, chunks of 5, K10_LIMIT 300 s), then
+#                                                  MJX (IMPL jax or warp, chunks of 5, K10_LIMIT 300 s; MJX=0: not), then
 #                                                  natively on all cores (chunks of 1, asked to stop after
 #                                                  NATIVE_STOP s, 180: a native source generation took 78 s on
 #                                                  an H100 host's 16 cores); ROLLOUTS=1: then the rollout
@@ -331,17 +332,32 @@ protocol)
   done
   ;;
 native)
-  # target 4 at K = 10 (header): equal settings and evaluations on both backends; the native run stops after a
-  # chunk (protocol.py --stop-after) so that its JSON keeps the generations it finished
+  # target 4 (header): equal settings and evaluations on both backends, for each K in KS ("10", the default, or
+  # "1": the strict protocol's shape, --families 1, as `protocol`); the native run stops after a chunk
+  # (protocol.py --stop-after) so that its JSON keeps the generations it finished. IMPL (jax, the default, or
+  # warp: warp-stage first, .warp-b/) is the MJX side's implementation; MJX=0 runs the native side alone (when
+  # `protocol` timed the MJX side on the same warm machine). Files: OUT/protocol_{IMPL,native}_kK.*
   off=(--experiment.fidelity false --experiment.generalisation_terrains 0)
-  t=$SECONDS
-  paper_shaped protocol_jax_k10 "${K10_LIMIT:-300}" "${off[@]}" "${@:3}" > "$out/protocol_jax_k10.log" 2>&1
-  echo "MJX: exit $? $((SECONDS - t)) s"; tail -3 "$out/protocol_jax_k10.log"
-  t=$SECONDS
-  # a chunk is one native generation (78 s on an H100 host); the timeout only guards against a hang
-  paper_shaped protocol_native_k10 $(( ${NATIVE_STOP:-180} + 100 )) "${off[@]}" --block 1 --backend native \
-    --stop-after "${NATIVE_STOP:-180}" "${@:3}" > "$out/protocol_native_k10.log" 2>&1
-  echo "native: exit $? $((SECONDS - t)) s"; tail -3 "$out/protocol_native_k10.log"
+  impl=${IMPL:-jax}
+  case $impl in jax) ;; warp) warp_setup || exit 1 ;; *) echo "IMPL must be jax or warp, not '$impl'"; exit 2 ;; esac
+  for k in ${KS:-10}; do
+    case $k in
+      10) shape=(); stop=${NATIVE_STOP:-180} ;;
+      1) shape=(--families 1); stop=${NATIVE_STOP_K1:-${NATIVE_STOP:-180}} ;;
+      *) echo "KS holds 10 and 1, not '$k'"; exit 2 ;;
+    esac
+    if [ "${MJX:-1}" = 1 ]; then
+      t=$SECONDS
+      paper_shaped "protocol_${impl}_k$k" "${K10_LIMIT:-300}" "${off[@]}" "${shape[@]}" --control.mjx_impl "$impl" \
+        "${@:3}" > "$out/protocol_${impl}_k$k.log" 2>&1
+      echo "MJX ($impl), K = $k: exit $? $((SECONDS - t)) s"; tail -3 "$out/protocol_${impl}_k$k.log"
+    fi
+    t=$SECONDS
+    # a chunk is one native generation (78 s at K = 10 on an H100 host); the timeout only guards against a hang
+    paper_shaped "protocol_native_k$k" $(( stop + 100 )) "${off[@]}" "${shape[@]}" --block 1 --backend native \
+      --stop-after "$stop" "${@:3}" > "$out/protocol_native_k$k.log" 2>&1
+    echo "native, K = $k: exit $? $((SECONDS - t)) s"; tail -3 "$out/protocol_native_k$k.log"
+  done
   # ROLLOUTS=1: then the rollout rows (78 s on an H100; the two runs take about 500 s)
   if [ "${ROLLOUTS:-0}" = 1 ]; then
     timeout -k 5 200 python benchmarks/rollout.py --batches 4096 --native-batches 1024 --terrains flat rough \
@@ -354,7 +370,9 @@ warp-compile)
   # check, no unseen terrains) pays for compilation (compile_time.py: JAX's timers and Warp's module loads),
   # REPS of: "preload" (a fresh process, Warp's kernel cache and JAX's compilation cache empty, the step's Warp
   # modules compiled at once: rollout.preload_warp, the default), "repeat" (the same again with both caches
-  # as "preload" left them), "serial" (fresh caches, MJX_HEXAPOD_WARP_PRELOAD=0: each module compiled when
+  # as "preload" left them; repeat1, repeat2 ...: more looks), "repeat_prefetch" (as "repeat" with the prefetch
+  # threads on, MJX_HEXAPOD_PREFETCH=1; repeat_prefetch1 ...), "preload_prefetch" (as "preload", fresh caches
+  # of its own, threads on), "serial" (fresh caches, MJX_HEXAPOD_WARP_PRELOAD=0: each module compiled when
   # first used, as before), "noautotune" (as "preload", fresh caches of its own, with XLA's GPU autotuning off:
   # --xla_gpu_autotune_level=0; a cold paper-shaped run on Warp on an H200 wrote 680 per-fusion autotuning results,
   # and XLA's compilation took 89.6 s of it; not yet measured). Each under WC_LIMIT (280) s; OUT/warp_compile_REP.{json,log,_results.json}, and
@@ -372,13 +390,16 @@ warp-compile)
   }
   for rep in ${REPS:-preload repeat serial}; do
     xla=${XLA_FLAGS:-}
+    fetch=0  # the prefetch threads (pipeline.prefetch_wanted: off on Warp unless asked for)
     case $rep in
-      preload|repeat) pre=1; cache=preload ;;
+      preload|repeat|repeat[0-9]) pre=1; cache=preload ;;
+      repeat_prefetch|repeat_prefetch[0-9]) pre=1; cache=preload; fetch=1 ;;
+      preload_prefetch) pre=1; cache=preload_prefetch; fetch=1 ;;
       serial) pre=0; cache=serial ;;
       noautotune) pre=1; cache=noautotune; xla="$xla --xla_gpu_autotune_level=0" ;;
-      *) echo "REPS holds preload, repeat, serial and noautotune, not '$rep'"; exit 2 ;;
+      *) echo "REPS holds preload, repeat, repeat_prefetch, preload_prefetch, serial and noautotune, not '$rep'"; exit 2 ;;
     esac
-    if [ "$rep" != repeat ]; then
+    if [[ "$rep" != repeat* ]]; then
       rm -rf "/tmp/wc-$cache" "/tmp/jc-$cache"
       if [ "${COLD:-0}" = 1 ]; then
         mapfile -t stale < <(new_files)
@@ -387,6 +408,7 @@ warp-compile)
     fi
     t=$SECONDS
     XLA_FLAGS=$xla WARP_CACHE_PATH=/tmp/wc-$cache MJX_HEXAPOD_CACHE=/tmp/jc-$cache MJX_HEXAPOD_WARP_PRELOAD=$pre \
+      MJX_HEXAPOD_PREFETCH=$fetch \
       timeout -k 10 "${WC_LIMIT:-280}" python benchmarks/compile_time.py --json "$out/warp_compile_$rep.json" -- \
       --preset paper --generations 2 --target-generations 2 --block 2 --backend mjx --control.mjx_impl warp \
       --experiment.video false --experiment.fidelity false --experiment.generalisation_terrains 0 --no-progress \
