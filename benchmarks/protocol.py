@@ -17,7 +17,8 @@ persistent compilation cache. ``--stop-after S`` asks the run to stop S
 seconds in (it finishes its chunk and saves a checkpoint): the JSON then
 has the stages done so far and ``stopped`` (where it stopped), so that a run
 longer than a time limit, the native one, still leaves its figures; a
-``timeout`` that kills the process leaves none.
+SIGINT does the same (a second one stops at once), and a ``timeout``
+that kills the process leaves none.
 """
 
 import argparse
@@ -139,7 +140,10 @@ def main():
         timer.start()
     stopped = None
     try:
-        res = exp.execute(handle_sigint=False)
+        # a SIGINT (gpu_suite.sh's `timeout -s INT`) stops the run as --stop-after does, after its chunk: left to
+        # raise KeyboardInterrupt, it landed inside a MuJoCo Warp callback on an H200 (2026-12-24), which
+        # then aborted the process ("free(): invalid size") and left no JSON
+        res = exp.execute(handle_sigint=True)
     except pipeline.Interrupted as e:  # --stop-after: the stages done so far
         res, stopped = {}, e.stopped
     finally:

@@ -1,6 +1,7 @@
 """The experiment script end to end at the smoke preset: outputs, bad input, kill / resume."""
 
 import json
+import os
 import shutil
 import signal
 import subprocess
@@ -375,15 +376,29 @@ def test_a_sigint_after_the_shared_stop_check_stops_at_the_next_chunk(tmp_path, 
     assert checks == [False, True] and len(exp.chunk_log) == 2
 
 
-def test_protocol_benchmark_stop_after_keeps_the_stages_done(tmp_path, monkeypatch, capsys):
+@pytest.mark.parametrize("how", ["stop-after", "sigint"])
+def test_protocol_benchmark_stop_after_keeps_the_stages_done(how, tmp_path, monkeypatch, capsys):
     """``benchmarks/protocol.py --stop-after 0``: the run stops after its first chunk of the source (as a first
     Ctrl-C would, ``Experiment.request_stop``), and the JSON still has that chunk's stage and says where it
-    stopped; the target task never began. A bad value is refused with the option named."""
+    stopped; the target task never began. A SIGINT (gpu_suite.sh's ``timeout -s INT``) does the same; before,
+    it raised KeyboardInterrupt wherever the run was, and no JSON was written. A bad value is refused with
+    the option named."""
     from conftest import load_benchmark
 
     protocol = load_benchmark("protocol")
     out, js = tmp_path / "run", tmp_path / "p.json"
-    monkeypatch.setattr(sys, "argv", ["protocol.py", "--out", str(out), "--json", str(js), "--stop-after", "0",
+    stop = ["--stop-after", "0"]
+    if how == "sigint":
+        from mjx_hexapod import pipeline
+
+        stop, prefetch = [], pipeline.Experiment.prefetch
+
+        def prefetch_then_signal(self):  # called by execute once its SIGINT handler is in place
+            os.kill(os.getpid(), signal.SIGINT)
+            return prefetch(self)
+
+        monkeypatch.setattr(pipeline.Experiment, "prefetch", prefetch_then_signal)
+    monkeypatch.setattr(sys, "argv", ["protocol.py", "--out", str(out), "--json", str(js), *stop,
                                       "--preset", "smoke", "--generations", "3", "--target-generations", "1",
                                       "--block", "1", "--backend", "native", "--experiment.fidelity", "false",
                                       "--experiment.generalisation_terrains", "0"])
@@ -393,6 +408,9 @@ def test_protocol_benchmark_stop_after_keeps_the_stages_done(tmp_path, monkeypat
     assert rep["stages"]["source"]["first_chunk_generations"] == 1 and rep["stages"]["source"]["steady_generations"] == 0
     assert "target" not in rep["stages"] and rep["fidelity"] is None
     assert (out / "checkpoints").exists() and not (out / "results.json").exists()
+    if how == "sigint":
+        assert "SIGINT: finishing the current chunk" in capsys.readouterr().err
+        return
     monkeypatch.setattr(sys, "argv", ["protocol.py", "--stop-after", "-1"])
     with pytest.raises(SystemExit):
         protocol.main()
