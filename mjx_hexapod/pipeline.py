@@ -227,8 +227,11 @@ def prefetch_wanted(mjx_impl: str = "jax") -> bool:
     first run in one look
     (docs/performance.md, "Making the programs ready in threads"); on a 2-core CPU they take the cores the
     simulation and each other's compilations run on (a first smoke run slower, a repeat no faster). On
-    MuJoCo Warp (``mjx_impl="warp"``) unset is off: what the threads gain there is not yet measured on a GPU
-    (their Warp tracing is serialised, ``rollout.WARP_TRACE_LOCK``)."""
+    MuJoCo Warp (``mjx_impl="warp"``) unset is off: on one H200 two repeats with the threads took 48.9 / 49.6 s
+    against 38.2 / 41.1 s without (docs/performance.md, "Warp's repeat with the prefetch threads"), because
+    Warp's binding numbers each traced call in the order of tracing and the number is in the program: traced
+    by the threads in the order they take ``rollout.WARP_TRACE_LOCK``, the chunks are other programs than the
+    ones the cache holds, and compile again."""
     wanted = os.environ.get("MJX_HEXAPOD_PREFETCH", "")
     if wanted not in ("", "0", "1"):
         raise ValueError(f"MJX_HEXAPOD_PREFETCH={wanted!r}: allowed 1 (on), 0 (off) or unset (on a GPU only)")
