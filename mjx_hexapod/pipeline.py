@@ -465,22 +465,55 @@ class Experiment:
             thread.start()
         return threads
 
-    def _prefetch_calls(self, name: str) -> list:
-        """``(what, call)`` pairs: the prefetches of task ``name``'s programs, arguments placed as the run's
-        calls place theirs (fresh populations and keys uncommitted, the state committed to one device)."""
+    def trace_warp_programs(self) -> list:
+        """On MuJoCo Warp, trace (and lower, not compile) every task's evaluation and chunk program, in the
+        order of ``self.tasks`` and the same in every process, before the run traces anything else; returns
+        what it traced (``timings["warp_traced"]``).
+
+        MJX's Warp binding (warp-lang 1.20.1, ``FfiCallable``) numbers each traced call of a Warp function from
+        a counter and names each Warp function's target from another, and both go into the program, hence
+        into its key in the compilation cache: a program is found in the cache only if the process traced
+        the same Warp calls before it. A repeated run that traces its programs in the first run's order finds
+        them; programs traced by the prefetch threads in the order they happen to run did not (measured on one
+        H200 and on this CPU: docs/performance.md, "Warp's repeat with the prefetch threads"). Traced here in
+        one order from the start, the numbers are the same in every process whatever traces the programs'
+        later calls (the threads compile what is traced here; a call finds its program traced). A finished
+        task's programs are traced too, so that a resumed run's come in the same order. (A run resumed at
+        its target task still compiles the target's chunk again, for another reason, not yet found.) Off for
+        the JAX implementation (its programs carry no such numbers), native and sharded runs and several
+        processes."""
+        if (self.config.control.mjx_impl != "warp" or self.backend != "mjx" or jax.process_count() > 1):
+            return []
+        traced = []
+        for name in self.tasks:
+            if parallel.runs_mesh(self._runs(name)) is not None:
+                continue
+            for what, call in self._prefetch_calls(name, "trace", every=True):
+                try:
+                    if call():
+                        traced.append(f"{name} {what}")
+                except Exception as err:  # the run's own call traces what this did not
+                    self.log(f"note: tracing the {name} task's {what} program first failed ({err!r:.200})")
+        return traced
+
+    def _prefetch_calls(self, name: str, method: str = "prefetch", every: bool = False) -> list:
+        """``(what, call)`` pairs: the prefetches (``method="trace"``: the traces, :meth:`StoredProgram.trace`)
+        of task ``name``'s programs, arguments placed as the run's calls place theirs (fresh populations and
+        keys uncommitted, the state committed to one device); the evaluation program only while the task's
+        initial evaluation is still to come, unless ``every``."""
         from mjx_hexapod.evaluation import _tables
 
         cfg = self.config
         calls = []
-        if self.states[name] is None:  # the initial evaluation is still to come
+        if every or self.states[name] is None:  # the initial evaluation is still to come
             rows = n_runs(name, cfg)
 
             def evaluation():
                 task = self.task(name)
                 keys = jax.eval_shape(lambda: jax.random.split(jax.random.key(0), rows))
-                return self.packed(name).evaluate_runs.prefetch(task, _tables(task, rows),
-                                                                population_template(cfg, rows), keys,
-                                                                jax.ShapeDtypeStruct((), jnp.float32))
+                return getattr(self.packed(name).evaluate_runs, method)(
+                    task, _tables(task, rows), population_template(cfg, rows), keys,
+                    jax.ShapeDtypeStruct((), jnp.float32))
             calls.append(("evaluation", evaluation))
 
         def chunk():
@@ -489,7 +522,7 @@ class Experiment:
                                                                 sharding=one),
                                  state_template(name, cfg, self._runs(name)))
             params = evolution.make_strategy(cfg).default_params
-            return self._chunk_fn(chunk_length(cfg.experiment.block)).prefetch(state, self.task(name), params)
+            return getattr(self._chunk_fn(chunk_length(cfg.experiment.block)), method)(state, self.task(name), params)
         calls.append(("chunk", chunk))
         return calls
 
@@ -746,6 +779,11 @@ class Experiment:
         bar = _Progress(total, self.progress, self.config)
         t_all = time.time()
         preloaded_before = set(rollout.WARP_PRELOADED)
+        t_traced = time.time()
+        warp_traced = self.trace_warp_programs()  # before the prefetch threads and the run trace anything
+        if warp_traced:
+            self.timings["warp_traced"] = warp_traced
+            self.timings["warp_trace_s"] = round(time.time() - t_traced, 3)
         prefetching = self.prefetch()
         try:
             bar.update("source", "flat", int(np.asarray(self.states["source"].generation).max())

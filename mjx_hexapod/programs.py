@@ -257,6 +257,17 @@ class StoredProgram:
         here must be placed as the call's will be: an array as it is, a ``jax.ShapeDtypeStruct`` with a
         ``sharding`` for a committed argument and without for an uncommitted one (a fresh ``jnp`` result).
         A leaf placed otherwise costs only this prefetch: the call then compiles (reads) its own."""
+        return self._ready(args, compile=True)
+
+    def trace(self, *args) -> bool:
+        """As :meth:`prefetch`, without compiling: the program for arguments shaped like ``args`` traced (or
+        read) and lowered, which the first call then finds done. On MuJoCo Warp, whose binding numbers each
+        traced call in the order of tracing (the number is in the program, so in its cache key),
+        :meth:`mjx_hexapod.pipeline.Experiment.trace_warp_programs` traces a run's programs this way in one
+        fixed order before anything else, so that they are the same programs in every process."""
+        return self._ready(args, compile=False)
+
+    def _ready(self, args, compile: bool) -> bool:
         if self.when is not None and not self.when(*args):
             return False
         leaves, treedef = jax.tree.flatten(args)
@@ -264,10 +275,14 @@ class StoredProgram:
         with self._lock(key) if key is not None else contextlib.nullcontext():
             entry = None if key is None else self._entry(key, where, treedef, leaves)
             if entry is not None:
-                entry[0].lower(*map(_call_spec, leaves)).compile()
+                lowered = entry[0].lower(*map(_call_spec, leaves))
             else:  # not stored, or not exportable: the call goes through jax.jit
-                self._jit.lower(*args).compile()
-            self.stats["prefetched"] += 1
+                lowered = self._jit.lower(*args)
+            if compile:
+                lowered.compile()
+                self.stats["prefetched"] += 1
+            else:
+                self.stats["traced"] = self.stats.get("traced", 0) + 1
         return True
 
     def _donated_leaves(self, treedef) -> tuple:

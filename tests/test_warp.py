@@ -128,6 +128,70 @@ def test_prefetch_threads_on_warp_only_when_asked_for(monkeypatch, tmp_path):
 
 
 @needs_warp
+def test_warp_programs_are_traced_first_in_one_order_whatever_the_run_has_done(monkeypatch, tmp_path):
+    # Experiment.trace_warp_programs: MJX's Warp binding numbers traced calls in tracing order and the numbers
+    # are in the programs (their cache keys), so every task's evaluation and chunk are traced first, in the
+    # tasks' order, finished or not (a run resumed at the target traces the source's too); the JAX
+    # implementation's programs carry no numbers and are left to the run
+    from mjx_hexapod.pipeline import Experiment
+
+    asked = []
+
+    def calls(name, method="prefetch", every=False):
+        asked.append((name, method, every))
+        return [(what, lambda: True) for what in ("evaluation", "chunk")]
+
+    config = override(mh.DEFAULT, {"control.mjx_impl": "warp"})
+    exp = Experiment.create(tmp_path / "run", config, backend="mjx")
+    monkeypatch.setattr(exp, "_prefetch_calls", calls)
+    assert exp.trace_warp_programs() == ["source evaluation", "source chunk", "target evaluation", "target chunk"]
+    assert asked == [("source", "trace", True), ("target", "trace", True)]
+    native = Experiment.create(tmp_path / "native", config, backend="native")
+    jax_impl = Experiment.create(tmp_path / "jax", override(mh.DEFAULT, {"control.mjx_impl": "jax"}), backend="mjx")
+    for other in (native, jax_impl):
+        monkeypatch.setattr(other, "_prefetch_calls", calls)
+        assert other.trace_warp_programs() == []
+    assert len(asked) == 2
+
+
+@pytest.mark.slow  # two Warp runs at the smoke preset on 2 cores: about 5 minutes
+@pytest.mark.timeout(1500)
+@needs_warp
+def test_warp_prefetch_threads_find_the_programs_a_run_without_them_left_in_the_cache(tmp_path):
+    # before the programs were traced first in one order, the threads traced them in the order they took
+    # rollout.WARP_TRACE_LOCK, the Warp calls got other numbers, and a repeat with the threads compiled a chunk
+    # and two evaluations again (35.1, 32.5 and 17.5 s on this CPU) where a repeat without them read them all
+    import os
+    import subprocess
+    import sys
+
+    from conftest import ROOT as root
+
+    env = dict(os.environ, MJX_HEXAPOD_CACHE=str(tmp_path / "cache"))
+    args = ["--preset", "smoke", "--generations", "1", "--target-generations", "1", "--block", "1", "--backend",
+            "mjx", "--control.mjx_impl", "warp", "--experiment.video", "false", "--experiment.fidelity", "false",
+            "--experiment.generalisation_terrains", "0", "--no-progress"]
+
+    def run(name, prefetch):
+        p = subprocess.run([sys.executable, f"{root}/benchmarks/compile_time.py", "--json", str(tmp_path / f"{name}.json"),
+                            "--", *args, "--out", str(tmp_path / name)], capture_output=True, text=True,
+                           env=dict(env, MJX_HEXAPOD_PREFETCH=prefetch), cwd=root, timeout=1200)
+        assert p.returncode == 0, p.stderr[-3000:]
+        return json.loads((tmp_path / f"{name}.json").read_text())["programs"]
+
+    run("first", "0")
+    programs = run("repeat", "1")
+    chunks = [p for p in programs if p["program"] == "jit(chunk)"]
+    assert len(chunks) == 2 and all(p["read_s"] is not None for p in chunks), chunks
+    timings = json.loads((tmp_path / "repeat" / "results.json").read_text())["timings"]
+    assert timings["warp_traced"] == ["source evaluation", "source chunk", "target evaluation", "target chunk"]
+    assert sorted(timings["prefetched"]) == ["source chunk", "source evaluation", "target chunk", "target evaluation"]
+    first = json.loads((tmp_path / "first" / "results.json").read_text())
+    again = json.loads((tmp_path / "repeat" / "results.json").read_text())
+    assert {k for k in first if first[k] != again.get(k)} <= {"timings", "chunks"}
+
+
+@needs_warp
 def test_threads_tracing_warp_rollouts_take_turns(monkeypatch):
     # Warp's binding numbers each traced call from an unlocked counter (FfiCallable.__call__): two threads
     # tracing rollouts at once must not be inside it together. Each traced Warp call is slowed down here so
