@@ -1,12 +1,12 @@
 """The paper-sized experiment timed per stage, with GPU utilisation: JSON out.
 
     python benchmarks/protocol.py --out runs/protocol --json runs/protocol.json            # paper-sized, K = 10
-    python benchmarks/protocol.py --preset paper --families 1 --generations 20 ...        # any experiment options
+    python benchmarks/protocol.py --families 1 --generations 20 ...   # any experiment options (a --preset: its sizes)
 
 Runs ``experiments/transfer.py``'s experiment in this process (default:
 ``--preset paper --seeds 5 --families 10 --generations 100
 --target-generations 100 --experiment.video false``, the figure of the
-speed issue) and reports wall time per stage (start-up, source and target
+speed issue; with a ``--preset`` given, that preset's sizes and no video) and reports wall time per stage (start-up, source and target
 initial evaluation and first chunk, i.e. compilation, steady generations,
 transfer, evaluation of the best gaits, report), physics steps per second
 of the steady chunks, and GPU utilisation sampled every 0.2 s by
@@ -37,6 +37,16 @@ import mjx_hexapod  # noqa: E402,F401  (CPU hang guard before jax)
 
 DEFAULT_ARGS = ["--preset", "paper", "--seeds", "5", "--families", "10", "--generations", "100",
                 "--target-generations", "100", "--experiment.video", "false"]
+
+
+def default_args(rest: list) -> list:
+    """The paper-sized run's options (``DEFAULT_ARGS``) before the user's, which override them; where the user
+    names a preset, only ``--experiment.video false``: the preset's own sizes then hold (before, a
+    ``--preset smoke`` kept the paper-sized run's 5 seeds, 10 families and 100 + 100 generations unless
+    each was given again)."""
+    if any(r == "--preset" or r.startswith("--preset=") for r in rest):
+        return ["--experiment.video", "false"]
+    return DEFAULT_ARGS
 
 
 class GpuSampler(threading.Thread):
@@ -127,7 +137,7 @@ def main():
     sampler.start()
     from mjx_hexapod import cli, pipeline
 
-    args = cli.build_parser("protocol").parse_args(DEFAULT_ARGS + rest)
+    args = cli.build_parser("protocol").parse_args(default_args(rest) + rest)
     config = cli.config_from_args(args)
     if a.out.exists():
         shutil.rmtree(a.out)
@@ -151,7 +161,7 @@ def main():
             timer.cancel()
     t_end = time.time()
     sampler.stop()
-    report = {"device": str(__import__("jax").devices()[0]), "args": DEFAULT_ARGS + rest, "stages": stages(exp, t_begin, t_end, sampler),
+    report = {"device": str(__import__("jax").devices()[0]), "args": default_args(rest) + rest, "stages": stages(exp, t_begin, t_end, sampler),
               "fidelity": res.get("fidelity", {}).get("overall"), "stopped": stopped, "gpu_samples": sampler.samples}
     if a.repeat and stopped is None:
         env = dict(os.environ)

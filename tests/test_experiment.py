@@ -408,6 +408,9 @@ def test_protocol_benchmark_stop_after_keeps_the_stages_done(how, tmp_path, monk
     assert rep["stages"]["source"]["first_chunk_generations"] == 1 and rep["stages"]["source"]["steady_generations"] == 0
     assert "target" not in rep["stages"] and rep["fidelity"] is None
     assert (out / "checkpoints").exists() and not (out / "results.json").exists()
+    # a --preset given: its sizes, not the paper-sized run's defaults (before, 5 seeds and 10 families stayed)
+    saved = json.loads((out / "config.json").read_text())["config"]
+    assert (saved["experiment"]["seeds"], saved["mgg"]["families"]) == (2, 1)
     if how == "sigint":
         assert "SIGINT: finishing the current chunk" in capsys.readouterr().err
         return
