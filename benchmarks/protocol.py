@@ -6,7 +6,8 @@
 Runs ``experiments/transfer.py``'s experiment in this process (default:
 ``--preset paper --seeds 5 --families 10 --generations 100
 --target-generations 100 --experiment.video false``, the figure of the
-speed issue; with a ``--preset`` given, that preset's sizes and no video) and reports wall time per stage (start-up, source and target
+speed issue; with a ``--preset`` given, that preset's sizes and no video)
+and reports wall time per stage (start-up, source and target
 initial evaluation and first chunk, i.e. compilation, steady generations,
 transfer, evaluation of the best gaits, report), physics steps per second
 of the steady chunks, and GPU utilisation sampled every 0.2 s by

@@ -479,8 +479,8 @@ class Experiment:
         one order from the start, the numbers are the same in every process whatever traces the programs'
         later calls (the threads compile what is traced here; a call finds its program traced). A finished
         task's programs are traced too, so that a resumed run's come in the same order (on this CPU a run
-        resumed at its target task read the target's chunk from the cache). Off for the JAX implementation (its programs carry no such numbers), native and sharded runs and several
-        processes."""
+        resumed at its target task read the target's chunk from the cache). Off for the JAX implementation
+        (its programs carry no such numbers), native and sharded runs and several processes."""
         if (self.config.control.mjx_impl != "warp" or self.backend != "mjx" or jax.process_count() > 1):
             return []
         traced = []

@@ -173,8 +173,9 @@ def test_warp_prefetch_threads_find_the_programs_a_run_without_them_left_in_the_
             "--experiment.generalisation_terrains", "0", "--no-progress"]
 
     def run(name, prefetch):
-        p = subprocess.run([sys.executable, f"{root}/benchmarks/compile_time.py", "--json", str(tmp_path / f"{name}.json"),
-                            "--", *args, "--out", str(tmp_path / name)], capture_output=True, text=True,
+        p = subprocess.run([sys.executable, f"{root}/benchmarks/compile_time.py", "--json",
+                            str(tmp_path / f"{name}.json"), "--", *args, "--out", str(tmp_path / name)],
+                           capture_output=True, text=True,
                            env=dict(env, MJX_HEXAPOD_PREFETCH=prefetch), cwd=root, timeout=1200)
         assert p.returncode == 0, p.stderr[-3000:]
         return json.loads((tmp_path / f"{name}.json").read_text())["programs"]
