@@ -50,7 +50,8 @@
 #   bash benchmarks/gpu_suite.sh native OUT [ARGS...]  # the speed issue's target 4 at K = 10 (KS="1" or "10 1": the
 #                                                  strict K = 1 too): the paper's shapes
 #                                                  for 10 + 10 generations (fidelity and unseen terrains off) on
-#                                                  MJX (IMPL jax or warp, chunks of 5, K10_LIMIT 300 s; MJX=0: not), then
+#                                                  MJX (IMPL jax or warp, chunks of 5, K10_LIMIT 300 s, K1_LIMIT 230 s;
+#                                                  MJX=0: not), then
 #                                                  natively on all cores (chunks of 1, asked to stop after
 #                                                  NATIVE_STOP s, 180: a native source generation took 78 s on
 #                                                  an H100 host's 16 cores); ROLLOUTS=1: then the rollout
@@ -342,13 +343,13 @@ native)
   case $impl in jax) ;; warp) warp_setup || exit 1 ;; *) echo "IMPL must be jax or warp, not '$impl'"; exit 2 ;; esac
   for k in ${KS:-10}; do
     case $k in
-      10) shape=(); stop=${NATIVE_STOP:-180} ;;
-      1) shape=(--families 1); stop=${NATIVE_STOP_K1:-${NATIVE_STOP:-180}} ;;
+      10) shape=(); stop=${NATIVE_STOP:-180}; limit=${K10_LIMIT:-300} ;;
+      1) shape=(--families 1); stop=${NATIVE_STOP_K1:-${NATIVE_STOP:-180}}; limit=${K1_LIMIT:-230} ;;
       *) echo "KS holds 10 and 1, not '$k'"; exit 2 ;;
     esac
     if [ "${MJX:-1}" = 1 ]; then
       t=$SECONDS
-      paper_shaped "protocol_${impl}_k$k" "${K10_LIMIT:-300}" "${off[@]}" "${shape[@]}" --control.mjx_impl "$impl" \
+      paper_shaped "protocol_${impl}_k$k" "$limit" "${off[@]}" "${shape[@]}" --control.mjx_impl "$impl" \
         "${@:3}" > "$out/protocol_${impl}_k$k.log" 2>&1
       echo "MJX ($impl), K = $k: exit $? $((SECONDS - t)) s"; tail -3 "$out/protocol_${impl}_k$k.log"
     fi

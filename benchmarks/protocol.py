@@ -138,7 +138,8 @@ def main():
     sampler.start()
     from mjx_hexapod import cli, pipeline
 
-    args = cli.build_parser("protocol").parse_args(default_args(rest) + rest)
+    given = default_args(rest) + rest
+    args = cli.build_parser("protocol").parse_args(given)
     config = cli.config_from_args(args)
     if a.out.exists():
         shutil.rmtree(a.out)
@@ -162,7 +163,7 @@ def main():
             timer.cancel()
     t_end = time.time()
     sampler.stop()
-    report = {"device": str(__import__("jax").devices()[0]), "args": default_args(rest) + rest, "stages": stages(exp, t_begin, t_end, sampler),
+    report = {"device": str(__import__("jax").devices()[0]), "args": given, "stages": stages(exp, t_begin, t_end, sampler),
               "fidelity": res.get("fidelity", {}).get("overall"), "stopped": stopped, "gpu_samples": sampler.samples}
     if a.repeat and stopped is None:
         env = dict(os.environ)

@@ -56,7 +56,7 @@ import numpy as np
 from mjx_hexapod.config import Config, override
 from mjx_hexapod.fitness import CAUSES, Fitness
 from mjx_hexapod.genome import Chromosome, concatenate
-from mjx_hexapod.programs import StoredProgram, _keep, code_hash
+from mjx_hexapod.programs import StoredProgram, code_hash, keep_file
 from mjx_hexapod.task import HexapodTask
 
 FIDELITY_ITERATIONS = 50
@@ -116,7 +116,7 @@ def kept_part(keep, name: str, fingerprint: str, compute, experiment=None):
             return saved["value"]
     before = dict(timings)
     value = jax.device_get(compute())
-    _keep(path, pickle.dumps({"fingerprint": fingerprint, "value": value,
+    keep_file(path, pickle.dumps({"fingerprint": fingerprint, "value": value,
                               "timings": {k: v for k, v in timings.items() if before.get(k) != v}}))
     return value
 

@@ -76,7 +76,7 @@ def code_hash() -> str:
     return h.hexdigest()
 
 
-def _keep(path: Path, data: bytes) -> None:
+def keep_file(path: Path, data: bytes) -> None:
     """Write ``data`` to ``path`` atomically (a reader sees the old file or the whole new one); a read-only
     or full cache folder keeps nothing, and the run goes on."""
     try:
@@ -281,8 +281,6 @@ class StoredProgram:
             if compile:
                 lowered.compile()
                 self.stats["prefetched"] += 1
-            else:
-                self.stats["traced"] = self.stats.get("traced", 0) + 1
         return True
 
     def _donated_leaves(self, treedef) -> tuple:
@@ -324,8 +322,8 @@ class StoredProgram:
             # no flatbuffers: not exportable; a marker spares later processes the try (and its second trace)
             self._off.add(key)
             if not isinstance(err, ImportError):  # a missing flatbuffers is this machine's, not the program's
-                _keep(path.with_suffix(".unexportable"), f"{type(err).__name__}: {err}"[:2000].encode())
+                keep_file(path.with_suffix(".unexportable"), f"{type(err).__name__}: {err}"[:2000].encode())
             return None
-        _keep(path, pickle.dumps((bytes(blob), out_tree[0])))
+        keep_file(path, pickle.dumps((bytes(blob), out_tree[0])))
         self.stats["exported"] += 1
         return self._wrap(exported, out_tree[0], treedef)
