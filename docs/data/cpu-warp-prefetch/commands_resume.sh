@@ -1,3 +1,8 @@
+# Needs the caches of two first runs with the same arguments: /tmp/wpc2 from commands_traced_first.sh's first
+# command (Warp), and /tmp/jxc from the JAX implementation's first run:
+#   MJX_HEXAPOD_CACHE=/tmp/jxc python benchmarks/compile_time.py --json /tmp/jx_r1.json -- $A --out /tmp/jx-r1
+# Each run_stop starts a run, sends SIGINT once the source's generation-0 row is written (the run finishes that
+# chunk, the whole source at 1 generation, and stops with a checkpoint), then compile_time.py resumes it.
 A="--preset smoke --generations 1 --target-generations 1 --block 1 --backend mjx --experiment.video false --experiment.fidelity false --experiment.generalisation_terrains 0 --no-progress"
 run_stop() {
   C=$1; O=$2; shift 2
