@@ -41,6 +41,9 @@ def main():
     p.add_argument("run_dir", type=Path)
     p.add_argument("--backend", default=None, help="the run's own backend unless given (mjx | native)")
     p.add_argument("--starts", type=int, default=None, help="fresh starts per gait (default: the run's fidelity_starts)")
+    p.add_argument("--copies", type=int, default=None,
+                   help="starts per gait of the same-starts, other-backend and converged looks (default: the "
+                        "run's fidelity_copies, 1 for older runs)")
     p.add_argument("--groups", choices=("final", "initial", "all"), default="all",
                    help="final: the best gaits at the end; initial: the initial populations' best (jumpstart)")
     p.add_argument("--validate", action="store_true",
@@ -49,11 +52,14 @@ def main():
                         "version does; for runs made before it")
     p.add_argument("--validation-starts", type=int, default=None, help="default: the run's (8 for older runs)")
     p.add_argument("--validation-candidates", type=int, default=None, help="default: the run's (5 for older runs)")
+    p.add_argument("--seed", type=int, default=2024,
+                   help="key of the checks' starts (another seed: another draw of starts)")
     p.add_argument("--json", type=Path, default=None)
     a = p.parse_args()
     store = RunStore.open(a.run_dir)
     res = json.loads((a.run_dir / "results.json").read_text())
-    changes = {"experiment.fidelity_starts": a.starts, "experiment.validation_starts": a.validation_starts,
+    changes = {"experiment.fidelity_starts": a.starts, "experiment.fidelity_copies": a.copies,
+               "experiment.validation_starts": a.validation_starts,
                "experiment.validation_candidates": a.validation_candidates}
     changes = {k: v for k, v in changes.items() if v is not None}
     if changes:
@@ -83,7 +89,7 @@ def main():
         groups.update(initial)
     if not groups:
         p.error(f"--groups {a.groups}: {a.run_dir} has no such gaits")
-    fid = evaluation.fidelity_checks(groups, exp, jax.random.key(2024))
+    fid = evaluation.fidelity_checks(groups, exp, jax.random.key(a.seed))
     print(f"run folder {a.run_dir} (backend {exp.backend})")
     look = {"fidelity": fid, "backend": exp.backend,
             "command": "python benchmarks/fidelity.py " + " ".join(sys.argv[1:]),

@@ -44,7 +44,7 @@ PRESETS = {
     "smoke": {"experiment.seeds": 2, "experiment.source_trials": 2, "experiment.generations": 4,
               "experiment.target_generations": 4, "experiment.block": 2, "experiment.checkpoint_every": 2,
               "experiment.generalisation_terrains": 1, "experiment.video": False, "experiment.fidelity": False,
-              "experiment.fidelity_starts": 2, "experiment.validation_starts": 1,
+              "experiment.fidelity_starts": 2, "experiment.fidelity_copies": 1, "experiment.validation_starts": 1,
               "experiment.validation_candidates": 2, "control.episode_time": 0.6, "control.settle_time": 0.2,
               "mgg.offspring": 4},
 }

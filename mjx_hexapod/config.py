@@ -192,6 +192,9 @@ class ExperimentConfig:
     threshold_frac: float = F(0.9, "time to threshold: fraction of the scratch runs' mean final best (shifted by worst)")
     fidelity: bool = F(True, "re-evaluate the best gaits: other backend, converged solver, fresh starts, unseen terrains")
     fidelity_starts: int = F(8, "fresh perturbed starts per best gait in the fidelity check")
+    fidelity_copies: int = F(8, "perturbed starts (fitness.samples rollouts each) per best gait of the fidelity "
+                                "check's same-starts, other-backend and converged looks, the same starts for all "
+                                "three (1: one start, as before 2026-12-24)")
     validation_starts: int = F(8, "fresh starts (fitness.samples rollouts each) on which each target run's best "
                                   "gait is chosen among validation_candidates, and as many others on which it is "
                                   "scored (the fitness reported for it); 0: the GA's best and its GA fitness")
@@ -478,6 +481,7 @@ def validate(c: Config) -> Config:
     _check(e.generalisation_terrains >= 0, "experiment.generalisation_terrains", e.generalisation_terrains, ">= 0")
     _check(0 < e.threshold_frac <= 1, "experiment.threshold_frac", e.threshold_frac, "(0, 1]")
     _check(1 <= e.fidelity_starts <= 256, "experiment.fidelity_starts", e.fidelity_starts, "1..256")
+    _check(1 <= e.fidelity_copies <= 256, "experiment.fidelity_copies", e.fidelity_copies, "1..256")
     _check(0 <= e.validation_starts <= 256, "experiment.validation_starts", e.validation_starts, "0..256")
     _check(e.validation_backend in ("native", "run"), "experiment.validation_backend", e.validation_backend,
            "'native' or 'run'")

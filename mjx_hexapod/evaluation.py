@@ -8,6 +8,10 @@ number is reported it gets a second look (:func:`fidelity_checks`):
 * ``converged``: native MuJoCo with a converged solver
   (``FIDELITY_ITERATIONS`` Newton and line-search iterations) at half the
   timestep;
+* ``same_starts``: the run's own physics from the starts of those two, so
+  that their drop against it is what the simulator changes. The three
+  looks take ``experiment.fidelity_copies`` starts a gait (each of
+  ``fitness.samples`` rollouts), the same for all three;
 * ``fresh_starts``: ``experiment.fidelity_starts`` new perturbed starts per
   gait on the run's own backend;
 * ``unseen_terrains`` (target gaits): the ``experiment.generalisation_terrains``
@@ -295,6 +299,7 @@ def fidelity_checks(groups: dict, experiment, key, other_backend: str | None = N
     out: dict = {}
     other = other_backend or ("native" if experiment.backend == "mjx" else "mjx")
     conv_cfg = converged_config(cfg)
+    copies = e.fidelity_copies  # starts of the same-starts, other-backend and converged looks
     for task_name in dict.fromkeys(t for t, _, _ in groups.values()):
         names = [n for n, (t, _, _) in groups.items() if t == task_name]
         sizes = [int(np.asarray(groups[n][1].length).shape[0]) for n in names]
@@ -316,16 +321,19 @@ def fidelity_checks(groups: dict, experiment, key, other_backend: str | None = N
             with timed(experiment, f"fidelity_{check}_s"):
                 if check == "same_starts" and task.backend == "mjx":
                     # the run's own MJX program of the population's shape: no compilation for a new number of
-                    # gaits. Its one copy runs with key fold_in(k_same, 0); the starts depend on the key only
-                    # (every gait of a call shares them), so the other checks use that key and see the same starts
-                    fit = jax.tree.map(lambda x: x[:, 0], packed(task, gaits, 1, k_same))
-                else:
-                    fit = task.evaluate(gaits, jax.random.fold_in(k_same, 0))
-                parts = _split(fit, sizes)  # host arrays
-            totals = [f.total for f in parts]
+                    # gaits. Its copy c runs with key fold_in(k_same, c); the starts depend on the key only
+                    # (every gait of a call shares them), so the other checks use those keys and see the same
+                    # starts
+                    fit = packed(task, gaits, copies, k_same)
+                else:  # one call a copy, all of one shape: one compilation
+                    fit = jax.tree.map(lambda *xs: np.stack([np.asarray(x) for x in xs], 1),
+                                       *[task.evaluate(gaits, jax.random.fold_in(k_same, c)) for c in range(copies)])
+                parts = _split(fit, sizes)  # host arrays [G, copies]
+            totals = [f.total.mean(1) for f in parts]
             for n, f, total in zip(names, parts, totals):
-                res[n][check] = {**_summary(gas[n], total, f.failures, len(gas[n]) * cfg.fitness.samples),
-                                 "causes": _causes(f), "backend": task.backend}
+                res[n][check] = {**_summary(gas[n], total, f.failures.sum(1),
+                                            len(gas[n]) * copies * cfg.fitness.samples),
+                                 "causes": _causes(f), "backend": task.backend, "starts": copies}
             if base is None:
                 base = totals
                 continue

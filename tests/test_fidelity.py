@@ -136,11 +136,38 @@ def test_a_packed_copy_sees_the_starts_of_a_plain_call_with_its_key(smoke_run):
     gaits = Chromosome(jnp.asarray(rec["postures"], jnp.float32), jnp.asarray(rec["length"], jnp.int32))
     key = jax.random.key(11)
     task = exp.task("target")
-    packed = exp.packed("target")(task, gaits, 1, key)
+    packed = exp.packed("target")(task, gaits, 2, key)
     plain = task.evaluate(gaits, jax.random.fold_in(key, 0))
     np.testing.assert_array_equal(np.asarray(packed.total)[:, 0], np.asarray(plain.total))
     other = task.evaluate(gaits, jax.random.fold_in(key, 1))  # and another key draws other starts
     assert not np.array_equal(np.asarray(other.total), np.asarray(plain.total))
+    np.testing.assert_array_equal(np.asarray(packed.total)[:, 1], np.asarray(other.total))  # copy 1: that key's
+
+
+def test_the_fidelity_copies_are_more_starts_of_the_same_looks(smoke_run):
+    """``experiment.fidelity_copies = C``: the same-starts, other-backend and converged looks take C starts a
+    gait, copy c from ``fold_in(k_same, c)``, so copy 0 is the one-copy check's start and the others add
+    starts; each look's fitness is the mean over the copies and its failures the sum."""
+    res, exp, groups = _best_groups(smoke_run[0], 1)
+    source = {"source": groups["source"]}
+    one = evaluation.fidelity_checks(source, exp, jax.random.key(4), other_backend="native")["source"]
+    exp.store.config = override(exp.store.config, {"experiment.fidelity_copies": 2})
+    exp = pipeline.Experiment(exp.store, "native", progress=False)
+    two = evaluation.fidelity_checks(source, exp, jax.random.key(4), other_backend="native")["source"]
+    k_same = jax.random.fold_in(jax.random.fold_in(jax.random.key(4), 0), 0)  # the source task's
+    gaits, e = groups["source"][1], exp.config.fitness.samples
+    for check, task in (("same_starts", exp.task("source")),
+                        ("converged", exp.task("source", config=evaluation.converged_config(exp.config)))):
+        first, second = (task.evaluate(gaits, jax.random.fold_in(k_same, c)) for c in (0, 1))
+        np.testing.assert_allclose(one[check]["re"], np.asarray(first.total), rtol=1e-6)
+        np.testing.assert_allclose(two[check]["re"], (np.asarray(first.total) + np.asarray(second.total)) / 2,
+                                   rtol=1e-6)
+        assert two[check]["failed_rollouts"] == int(np.sum(first.failures) + np.sum(second.failures))
+        assert (two[check]["rollouts"], two[check]["starts"], one[check]["starts"]) == (2 * len(gaits.length) * e, 2, 1)
+    assert two["other_backend"]["re"] == two["same_starts"]["re"]  # the same backend from the same starts
+    assert two["fresh_starts"] == one["fresh_starts"]  # not one of the three looks
+    with pytest.raises(ConfigError, match="experiment.fidelity_copies"):
+        override(exp.config, {"experiment.fidelity_copies": 0})
 
 
 def test_the_features_kept_in_the_checkpoint_are_the_stored_ones(smoke_run, tmp_path):

@@ -1,0 +1,16 @@
+# The README's quick run at the defaults on this 2-core CPU (native), on the run's terrain (0) and on terrain 1,
+# one core each, then the fidelity check of its final gaits again with 1 and 8 starts a gait (two keys).
+# t0 / t1: before experiment.fidelity_copies existed (its check: one start a gait); n0 / n1: the same runs at
+# the new default (8), whose evolution is the same (the check comes after the last generation).
+set -x
+taskset -c 0 python experiments/transfer.py --preset quick --out /tmp/q48/t0 --no-progress > /tmp/q48/t0.log 2>&1 &
+taskset -c 1 python experiments/transfer.py --preset quick --experiment.terrain_seed 1 --out /tmp/q48/t1 --no-progress > /tmp/q48/t1.log 2>&1
+wait
+for t in t0 t1; do
+  python benchmarks/fidelity.py /tmp/q48/$t --groups final --copies 1 --json /tmp/q48/${t}_c1.json > /tmp/q48/${t}_c1.log 2>&1
+  python benchmarks/fidelity.py /tmp/q48/$t --groups final --copies 8 --json /tmp/q48/${t}_c8.json > /tmp/q48/${t}_c8.log 2>&1
+  python benchmarks/fidelity.py /tmp/q48/$t --groups final --copies 8 --seed 2025 --json /tmp/q48/${t}_c8b.json > /tmp/q48/${t}_c8b.log 2>&1
+done
+taskset -c 0 python experiments/transfer.py --preset quick --out /tmp/q48/n0 --no-progress > /tmp/q48/n0.log 2>&1 &
+taskset -c 1 python experiments/transfer.py --preset quick --experiment.terrain_seed 1 --out /tmp/q48/n1 --no-progress > /tmp/q48/n1.log 2>&1
+wait

@@ -1,0 +1,31 @@
+"""The table of docs/design.md, "The check's looks on 8 starts a gait", from the JSON files here:
+python docs/data/cpu-fidelity-copies/table.py"""
+import json
+from pathlib import Path
+
+HERE = Path(__file__).parent
+LOOKS = [("t0", "the run's own check (its key)", "t0/results.json", 1),
+         ("t0", "`--seed 2024`", "t0_c1.json", 1),
+         ("t0", "`--copies 8 --seed 2024`", "t0_c8.json", 8),
+         ("t0", "`--copies 8 --seed 2025`", "t0_c8b.json", 8),
+         ("t0", "the run's own check at the new default", "n0/results.json", 8),
+         ("t1", "the run's own check (its key)", "t1/results.json", 1),
+         ("t1", "`--seed 2024`", "t1_c1.json", 1),
+         ("t1", "`--copies 8 --seed 2024`", "t1_c8.json", 8),
+         ("t1", "`--copies 8 --seed 2025`", "t1_c8b.json", 8),
+         ("t1", "the run's own check at the new default", "n1/results.json", 8)]
+FINAL, LOOKED = ("target_transfer", "target_scratch"), ("other_backend", "converged")
+
+print("| run | look | starts a gait | transfer: median drop, other backend / converged | scratch: the same "
+      "| worst drop, final target gaits | gaits with a failed rollout (of 6 gaits x 2 looks) | source: worst drop |")
+print("|---|---|---:|---|---|---:|---:|---:|")
+for run, name, path, copies in LOOKS:
+    if not (HERE / path).exists():
+        continue
+    f = json.loads((HERE / path).read_text())["fidelity"]
+    med = lambda g: " / ".join(f"{100 * f[g][k]['median_drop']:+.1f}%" for k in LOOKED)
+    worst = max(f[g][k]["worst_drop"] for g in FINAL for k in LOOKED)
+    fails = sum(f[g][k]["failed_gaits"] for g in FINAL for k in LOOKED)
+    source = max(f["source"][k]["worst_drop"] for k in LOOKED)
+    print(f"| {run} | {name} | {copies} | {med('target_transfer')} | {med('target_scratch')} | {100 * worst:+.1f}% "
+          f"| {fails} | {100 * source:+.1f}% |")
