@@ -29,3 +29,24 @@ for run, name, path, copies in LOOKS:
     source = max(f["source"][k]["worst_drop"] for k in LOOKED)
     print(f"| {run} | {name} | {copies} | {med('target_transfer')} | {med('target_scratch')} | {100 * worst:+.1f}% "
           f"| {fails} | {100 * source:+.1f}% |")
+
+# The paper-sized study's final gaits (docs/data/gpu-study-h100/default: 20 seeds, MuJoCo Warp on one H100),
+# looked at natively on this CPU at one start a gait (its own check; the kept post-hoc look) and at 8.
+STUDY = HERE.parent / "gpu-study-h100" / "default"
+PAPER = [("the run's own check (MJX on Warp; native the other backend)", STUDY / "results.json", 1),
+         ("post-hoc, native, `--seed 2024` (`second_look_native.json`)", STUDY / "second_look_native.json", 1),
+         ("post-hoc, native, `--copies 8 --seed 2024`", HERE / "paper" / "c8_2024.json", 8),
+         ("post-hoc, native, `--copies 8 --seed 2025`", HERE / "paper" / "c8_2025.json", 8)]
+print()
+print("| `gpu-study-h100/default`, 20 seeds | starts a gait | transfer: median drop, other backend / converged "
+      "| scratch: the same | worst drop, final target gaits | gaits with a failed rollout (of 40 gaits x 2 looks) "
+      "| source: worst drop |")
+print("|---|---:|---|---|---:|---:|---:|")
+for name, path, copies in PAPER:
+    f = json.loads(path.read_text())["fidelity"]
+    med = lambda g: " / ".join(f"{100 * f[g][k]['median_drop']:+.1f}%" for k in LOOKED)
+    worst = max(f[g][k]["worst_drop"] for g in FINAL for k in LOOKED)
+    fails = sum(f[g][k]["failed_gaits"] for g in FINAL for k in LOOKED)
+    source = max(f["source"][k]["worst_drop"] for k in LOOKED)
+    print(f"| {name} | {copies} | {med('target_transfer')} | {med('target_scratch')} | {100 * worst:+.1f}% | {fails} "
+          f"| {100 * source:+.1f}% |")
