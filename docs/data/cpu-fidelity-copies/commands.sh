@@ -16,7 +16,7 @@ taskset -c 1 python experiments/transfer.py --preset quick --experiment.terrain_
 wait
 # The paper-sized study's final gaits (paper/): a copy of docs/data/gpu-study-h100/default whose config.json
 # says "mjx_impl": "jax" (MJX, the other backend here, by the JAX implementation on this CPU), one core each
-cp -r docs/data/gpu-study-h100/default /tmp/posthoc8/default && rm /tmp/posthoc8/default/second_look_*.json
+mkdir -p /tmp/posthoc8 && cp -r docs/data/gpu-study-h100/default /tmp/posthoc8/default && rm /tmp/posthoc8/default/second_look_*.json
 sed -i 's/"mjx_impl": "warp"/"mjx_impl": "jax"/' /tmp/posthoc8/default/config.json
 MJX_HEXAPOD_PIN_XLA=0 taskset -c 0 python benchmarks/fidelity.py /tmp/posthoc8/default --backend native --groups final \
   --starts 4 --copies 8 --json docs/data/cpu-fidelity-copies/paper/c8_2024.json &
