@@ -43,7 +43,8 @@ def main():
     p.add_argument("--starts", type=int, default=None, help="fresh starts per gait (default: the run's fidelity_starts)")
     p.add_argument("--copies", type=int, default=None,
                    help="starts per gait of the same-starts, other-backend and converged looks (default: the "
-                        "run's fidelity_copies, 1 for older runs)")
+                        "run's fidelity_copies; a run made before that field existed checked with 1 and gets "
+                        "today's default, 8: --copies 1 repeats its own check's shape)")
     p.add_argument("--groups", choices=("final", "initial", "all"), default="all",
                    help="final: the best gaits at the end; initial: the initial populations' best (jumpstart)")
     p.add_argument("--validate", action="store_true",
