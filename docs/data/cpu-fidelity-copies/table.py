@@ -16,19 +16,25 @@ LOOKS = [("t0", "the run's own check (its key)", "t0/results.json", 1),
          ("t1", "the run's own check at the new default", "n1/results.json", 8)]
 FINAL, LOOKED = ("target_transfer", "target_scratch"), ("other_backend", "converged")
 
+
+def cells(path: Path) -> str:
+    """The medians of the two final groups, the worst drop, the gait-looks with a failed rollout and the
+    source's worst drop, of the other-backend and converged looks in the fidelity record at ``path``."""
+    f = json.loads(path.read_text())["fidelity"]
+    med = lambda g: " / ".join(f"{100 * f[g][k]['median_drop']:+.1f}%" for k in LOOKED)
+    worst = max(f[g][k]["worst_drop"] for g in FINAL for k in LOOKED)
+    fails = sum(f[g][k]["failed_gaits"] for g in FINAL for k in LOOKED)
+    source = max(f["source"][k]["worst_drop"] for k in LOOKED)
+    return f"{med('target_transfer')} | {med('target_scratch')} | {100 * worst:+.1f}% | {fails} | {100 * source:+.1f}%"
+
+
 print("| run | look | starts a gait | transfer: median drop, other backend / converged | scratch: the same "
       "| worst drop, final target gaits | gaits with a failed rollout (of 6 gaits x 2 looks) | source: worst drop |")
 print("|---|---|---:|---|---|---:|---:|---:|")
 for run, name, path, copies in LOOKS:
     if not (HERE / path).exists():
         continue
-    f = json.loads((HERE / path).read_text())["fidelity"]
-    med = lambda g: " / ".join(f"{100 * f[g][k]['median_drop']:+.1f}%" for k in LOOKED)
-    worst = max(f[g][k]["worst_drop"] for g in FINAL for k in LOOKED)
-    fails = sum(f[g][k]["failed_gaits"] for g in FINAL for k in LOOKED)
-    source = max(f["source"][k]["worst_drop"] for k in LOOKED)
-    print(f"| {run} | {name} | {copies} | {med('target_transfer')} | {med('target_scratch')} | {100 * worst:+.1f}% "
-          f"| {fails} | {100 * source:+.1f}% |")
+    print(f"| {run} | {name} | {copies} | {cells(HERE / path)} |")
 
 # The paper-sized study's final gaits (docs/data/gpu-study-h100/default: 20 seeds, MuJoCo Warp on one H100),
 # looked at natively on this CPU at one start a gait (its own check; the kept post-hoc look) and at 8.
@@ -43,10 +49,4 @@ print("| `gpu-study-h100/default`, 20 seeds | starts a gait | transfer: median d
       "| source: worst drop |")
 print("|---|---:|---|---|---:|---:|---:|")
 for name, path, copies in PAPER:
-    f = json.loads(path.read_text())["fidelity"]
-    med = lambda g: " / ".join(f"{100 * f[g][k]['median_drop']:+.1f}%" for k in LOOKED)
-    worst = max(f[g][k]["worst_drop"] for g in FINAL for k in LOOKED)
-    fails = sum(f[g][k]["failed_gaits"] for g in FINAL for k in LOOKED)
-    source = max(f["source"][k]["worst_drop"] for k in LOOKED)
-    print(f"| {name} | {copies} | {med('target_transfer')} | {med('target_scratch')} | {100 * worst:+.1f}% | {fails} "
-          f"| {100 * source:+.1f}% |")
+    print(f"| {name} | {copies} | {cells(path)} |")
