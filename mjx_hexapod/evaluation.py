@@ -319,15 +319,12 @@ def fidelity_checks(groups: dict, experiment, key, other_backend: str | None = N
                             ("other_backend", experiment.task(task_name, backend=other)),
                             ("converged", experiment.task(task_name, backend="native", config=conv_cfg))):
             with timed(experiment, f"fidelity_{check}_s"):
-                if check == "same_starts" and task.backend == "mjx":
-                    # the run's own MJX program of the population's shape: no compilation for a new number of
-                    # gaits. Its copy c runs with key fold_in(k_same, c); the starts depend on the key only
-                    # (every gait of a call shares them), so the other checks use those keys and see the same
-                    # starts
-                    fit = packed(task, gaits, copies, k_same)
-                else:  # one call a copy, all of one shape: one compilation
-                    fit = jax.tree.map(lambda *xs: np.stack([np.asarray(x) for x in xs], 1),
-                                       *[task.evaluate(gaits, jax.random.fold_in(k_same, c)) for c in range(copies)])
+                # copy c starts from fold_in(k_same, c) in every look (a gait's starts depend on the key only),
+                # so the three looks see the same starts. The run's own MJX physics goes through the run's
+                # program of the population's shape (no compilation for a new number of gaits); the others
+                # are one call of shape [copies, G] (natively one rollout batch)
+                own_mjx = check == "same_starts" and task.backend == "mjx"
+                fit = packed(task, gaits, copies, k_same, exact=not own_mjx)
                 parts = _split(fit, sizes)  # host arrays [G, copies]
             totals = [f.total.mean(1) for f in parts]
             for n, f, total in zip(names, parts, totals):
