@@ -391,7 +391,7 @@ warp-compile)
   }
   for rep in ${REPS:-preload repeat serial}; do
     xla=${XLA_FLAGS:-}
-    fetch=0  # the prefetch threads (pipeline.prefetch_wanted: off on Warp unless asked for)
+    fetch=0  # the prefetch threads, off or on in every run (MJX_HEXAPOD_PREFETCH=0 or 1): unset they are on, on a GPU
     case $rep in
       preload|repeat|repeat[0-9]) pre=1; cache=preload ;;
       repeat_prefetch|repeat_prefetch[0-9]) pre=1; cache=preload; fetch=1 ;;

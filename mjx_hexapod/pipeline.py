@@ -219,23 +219,25 @@ def check_processes(config: Config, backend: str, tasks, shared_scratch: bool = 
                                  f"evenly over {n} processes")
 
 
-def prefetch_wanted(mjx_impl: str = "jax") -> bool:
+def prefetch_wanted() -> bool:
     """Whether :meth:`Experiment.prefetch` runs: ``MJX_HEXAPOD_PREFETCH=1`` on, ``0`` off, unset on where JAX's
-    default backend is a GPU and off elsewhere. On one H100, whose host cores are free while the device
-    works, the threads took 10.1 s off a paper-shaped repeat in a first look and 7.8 s on average in three
-    more, alternated (the compilation the run waited for 4.3-4.5 s instead of 11.8-12.7 s), and 48 s off a
-    first run in one look
-    (docs/performance.md, "Making the programs ready in threads"); on a 2-core CPU they take the cores the
-    simulation and each other's compilations run on (a first smoke run slower, a repeat no faster). On
-    MuJoCo Warp (``mjx_impl="warp"``) unset is off: on one H200 two repeats with the threads took 48.9 / 49.6 s
-    against 38.2 / 41.1 s without (docs/performance.md, "Warp's repeat with the prefetch threads"), because
-    Warp's binding numbers each traced call in the order of tracing and the number is in the program: traced
-    by the threads in the order they take ``rollout.WARP_TRACE_LOCK``, the chunks are other programs than the
-    ones the cache holds, and compile again."""
+    default backend is a GPU and off elsewhere, on both implementations. On one H100, whose host cores are
+    free while the device works, the threads took 10.1 s off a paper-shaped repeat in a first look and 7.8 s
+    on average in three more, alternated (the compilation the run waited for 4.3-4.5 s instead of 11.8-12.7 s),
+    and 48 s off a first run in one look (docs/performance.md, "Making the programs ready in threads"); on a
+    2-core CPU they take the cores the simulation and each other's compilations run on (a first smoke run
+    slower, a repeat no faster). On MuJoCo Warp (``mjx_impl="warp"``) they were off until the forty-ninth
+    session: Warp's binding numbers each traced call in the order of tracing and the number is in the program,
+    so threads tracing in another order made other programs than the cache held (on one H200 two repeats took
+    48.9 / 49.6 s against 38.2 / 41.1 s without). Since a Warp run traces its programs first, in one order
+    (:meth:`Experiment.trace_warp_programs`), they help there too: on one H100, paper shapes on Warp, five
+    alternated repeats took 24.2-27.3 s with them against 27.7-30.6 s without, each pair 2.5-3.8 s apart
+    (waited for 9.2-10.1 s of compilation instead of 11.8-13.0 s), and a first run 94.6 s against 107.5 s
+    (one look; docs/performance.md, "Second looks on one H100")."""
     wanted = os.environ.get("MJX_HEXAPOD_PREFETCH", "")
     if wanted not in ("", "0", "1"):
         raise ValueError(f"MJX_HEXAPOD_PREFETCH={wanted!r}: allowed 1 (on), 0 (off) or unset (on a GPU only)")
-    return wanted == "1" or (wanted == "" and mjx_impl != "warp" and jax.default_backend() == "gpu")
+    return wanted == "1" or (wanted == "" and jax.default_backend() == "gpu")
 
 
 def chunk_length(block: int) -> int:
@@ -440,10 +442,10 @@ class Experiment:
         resumed one it reads it back (1.9-3.7 s each, docs/performance.md); either would otherwise stand in
         the run's way at the program's first call, one after the other. The numbers do not change: the call
         runs the program it would have compiled. Off for native and sharded runs and several processes, and
-        unless :func:`prefetch_wanted` (on a GPU unless ``MJX_HEXAPOD_PREFETCH=0``, on MuJoCo Warp only
-        where ``MJX_HEXAPOD_PREFETCH=1`` asks; why is said there). Returns the threads (to join), none where
-        it is off."""
-        if (not prefetch_wanted(self.config.control.mjx_impl) or self.backend != "mjx"
+        unless :func:`prefetch_wanted` (on a GPU unless ``MJX_HEXAPOD_PREFETCH=0``, elsewhere only where
+        ``MJX_HEXAPOD_PREFETCH=1`` asks; why is said there). Returns the threads (to join), none where it is
+        off."""
+        if (not prefetch_wanted() or self.backend != "mjx"
                 or jax.process_count() > 1):
             return []
         names = [t for t in self.tasks if parallel.runs_mesh(self._runs(t)) is None and (

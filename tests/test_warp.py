@@ -108,9 +108,10 @@ def test_the_worlds_of_a_call_count_the_enclosing_vmaps():
 
 
 @needs_warp
-def test_prefetch_threads_on_warp_only_when_asked_for(monkeypatch, tmp_path):
-    # on a GPU the threads run unless MJX_HEXAPOD_PREFETCH=0; on Warp only where MJX_HEXAPOD_PREFETCH=1 asks
-    # (their Warp tracing serialised by rollout.WARP_TRACE_LOCK; not yet measured on a GPU)
+def test_prefetch_threads_on_warp_as_on_jax_unless_turned_off(monkeypatch, tmp_path):
+    # on a GPU the threads run unless MJX_HEXAPOD_PREFETCH=0, on Warp as on the JAX implementation since Warp's
+    # programs are traced first in one order (their tracing serialised by rollout.WARP_TRACE_LOCK; on one
+    # H100 five threaded repeats each 2.5-3.8 s faster: docs/performance.md, "Second looks on one H100")
     from mjx_hexapod import pipeline
     from mjx_hexapod.pipeline import Experiment
 
@@ -119,8 +120,9 @@ def test_prefetch_threads_on_warp_only_when_asked_for(monkeypatch, tmp_path):
     config = override(mh.DEFAULT, {"control.mjx_impl": "warp"})
     exp = Experiment.create(tmp_path / "run", config, backend="mjx")
     monkeypatch.setattr(exp, "_prefetch_calls", lambda name: [("chunk", lambda: True)])
-    assert pipeline.prefetch_wanted() and exp.prefetch() == []
-    monkeypatch.setenv("MJX_HEXAPOD_PREFETCH", "1")
+    monkeypatch.setenv("MJX_HEXAPOD_PREFETCH", "0")
+    assert not pipeline.prefetch_wanted() and exp.prefetch() == []
+    monkeypatch.delenv("MJX_HEXAPOD_PREFETCH")
     threads = exp.prefetch()
     for thread in threads:
         thread.join()
