@@ -23,3 +23,11 @@ MJX_HEXAPOD_PIN_XLA=0 taskset -c 0 python benchmarks/fidelity.py /tmp/posthoc8/d
 MJX_HEXAPOD_PIN_XLA=0 taskset -c 1 python benchmarks/fidelity.py /tmp/posthoc8/default --backend native --groups final \
   --starts 4 --copies 8 --seed 2025 --json docs/data/cpu-fidelity-copies/paper/c8_2025.json
 wait
+# The older 20-seed study at the defaults of 2026-12-22 (paper-iter4/: gpu-study-full/iter4_torque1.0, MJX by the JAX
+# implementation on one H100, 8 line-search iterations): its config.json already names the JAX implementation
+mkdir -p /tmp/posthoc8b && cp -r docs/data/gpu-study-full/iter4_torque1.0 /tmp/posthoc8b/ && rm /tmp/posthoc8b/iter4_torque1.0/second_look_*.json
+MJX_HEXAPOD_PIN_XLA=0 taskset -c 0 python benchmarks/fidelity.py /tmp/posthoc8b/iter4_torque1.0 --backend native --groups final \
+  --starts 4 --copies 8 --seed 2024 --json docs/data/cpu-fidelity-copies/paper-iter4/c8_2024.json &
+MJX_HEXAPOD_PIN_XLA=0 taskset -c 1 python benchmarks/fidelity.py /tmp/posthoc8b/iter4_torque1.0 --backend native --groups final \
+  --starts 4 --copies 8 --seed 2025 --json docs/data/cpu-fidelity-copies/paper-iter4/c8_2025.json
+wait

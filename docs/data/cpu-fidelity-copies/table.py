@@ -36,17 +36,21 @@ for run, name, path, copies in LOOKS:
         continue
     print(f"| {run} | {name} | {copies} | {cells(HERE / path)} |")
 
-# The paper-sized study's final gaits (docs/data/gpu-study-h100/default: 20 seeds, MuJoCo Warp on one H100),
-# looked at natively on this CPU at one start a gait (its own check; the kept post-hoc look) and at 8.
-STUDY = HERE.parent / "gpu-study-h100" / "default"
-PAPER = [("the run's own check (MJX on Warp; native the other backend)", STUDY / "results.json", 1),
-         ("post-hoc, native, `--seed 2024` (`second_look_native.json`)", STUDY / "second_look_native.json", 1),
-         ("post-hoc, native, `--copies 8 --seed 2024`", HERE / "paper" / "c8_2024.json", 8),
-         ("post-hoc, native, `--copies 8 --seed 2025`", HERE / "paper" / "c8_2025.json", 8)]
-print()
-print("| `gpu-study-h100/default`, 20 seeds | starts a gait | transfer: median drop, other backend / converged "
-      "| scratch: the same | worst drop, final target gaits | gaits with a failed rollout (of 40 gaits x 2 looks) "
-      "| source: worst drop |")
-print("|---|---:|---|---|---:|---:|---:|")
-for name, path, copies in PAPER:
-    print(f"| {name} | {copies} | {cells(path)} |")
+# The paper-sized studies' final gaits, looked at natively on this CPU at one start a gait (the run's own
+# check; the kept post-hoc look) and at 8: docs/data/gpu-study-h100/default (20 seeds, today's defaults, MuJoCo
+# Warp on one H100; paper/) and docs/data/gpu-study-full/iter4_torque1.0 (20 seeds, the defaults of 2026-12-22:
+# 8 line-search iterations, the JAX implementation; paper-iter4/)
+STUDIES = [(HERE.parent / "gpu-study-h100" / "default", "paper", "MJX on Warp"),
+           (HERE.parent / "gpu-study-full" / "iter4_torque1.0", "paper-iter4", "MJX, JAX implementation")]
+for study, folder, impl in STUDIES:
+    looks = [(f"the run's own check ({impl}; native the other backend)", study / "results.json", 1),
+             ("post-hoc, native, `--seed 2024` (`second_look_native.json`)", study / "second_look_native.json", 1),
+             ("post-hoc, native, `--copies 8 --seed 2024`", HERE / folder / "c8_2024.json", 8),
+             ("post-hoc, native, `--copies 8 --seed 2025`", HERE / folder / "c8_2025.json", 8)]
+    print()
+    print(f"| `{study.parent.name}/{study.name}`, 20 seeds | starts a gait | transfer: median drop, other backend / "
+          "converged | scratch: the same | worst drop, final target gaits | gaits with a failed rollout (of 40 gaits "
+          "x 2 looks) | source: worst drop |")
+    print("|---|---:|---|---|---:|---:|---:|")
+    for name, path, copies in looks:
+        print(f"| {name} | {copies} | {cells(path)} |")
