@@ -5,7 +5,9 @@
 #   bash benchmarks/gpu_suite.sh paper  OUT [ARGS...]  # the paper-sized run (K = 10, 5 seeds, 100 + 100 generations),
 #                                                  timed; ARGS go to benchmarks/protocol.py (e.g. --generations 20
 #                                                  --target-generations 20 --block 10: at the defaults the whole run
-#                                                  takes about 17 min on an H200, more than one 10-minute command)
+#                                                  takes about 17 min on an H200, more than one 10-minute command);
+#                                                  WARP=1: warp-lang brought as for `warp` (warp-stage first), for
+#                                                  ARGS with --control.mjx_impl warp
 #   bash benchmarks/gpu_suite.sh study  OUT [RUN [ARGS...]]  # the 20-seed study (experiments/study.py
 #                                                  --preset study ARGS), resumable: an existing RUN is continued;
 #                                                  ARGS with --control.mjx_impl warp, or WARP=1 (the preset's
@@ -192,6 +194,8 @@ bench)
     --set control.solver_iterations=1 control.ls_iterations=4 "robot.contact_solref=[0.01,1]" --json "$out/new_rough_v01physics.json"
   ;;
 paper)
+  # WARP=1: warp-lang as `warp` brings it (warp-stage first), for ARGS with --control.mjx_impl warp
+  if [ "${WARP:-0}" = 1 ]; then warp_setup || exit 1; fi
   # copy the metrics rows out as they come, so a machine taken back mid-run still returns them
   (while sleep 10; do cp /tmp/paper/metrics.jsonl "$out/paper_metrics.jsonl" 2>/dev/null; done) &
   copier=$!
