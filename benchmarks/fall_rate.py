@@ -49,7 +49,7 @@ import numpy as np
 from scipy.stats import spearmanr
 
 from mjx_hexapod.analysis import gaits_from_records
-from mjx_hexapod.config import ConfigError, override
+from mjx_hexapod.config import DEFAULT, ConfigError, override
 from mjx_hexapod.evaluation import drop_stats, relative_drop
 from mjx_hexapod.fitness import CAUSES, torso_axes
 from mjx_hexapod.metrics import paired_test
@@ -237,17 +237,40 @@ def falls_and_speed(row: dict, look: str) -> dict:
                      float(means[falling].mean()) if falling.any() else float("nan")]}
 
 
+def failing_gaits(rates, rollouts: int) -> tuple[np.ndarray, np.ndarray]:
+    """``(q, dist)``: each gait's chance ``q[i]`` to fail at least once in ``rollouts`` rollouts, if it falls
+    on a share ``rates[i]`` of its rollouts, each rollout on its own, and the Poisson-binomial distribution
+    ``dist[k]`` of the number of gaits that fail."""
+    q = 1.0 - (1.0 - np.asarray(rates, float)) ** rollouts
+    dist = np.array([1.0])
+    for x in q:
+        dist = np.convolve(dist, [1.0 - x, x])
+    return q, dist
+
+
 def clean_check(rates, rollouts: int = 8) -> dict:
     """How often a check of ``rollouts`` rollouts a gait (the fidelity check: E on the other backend and E
     converged) sees none of the gaits fall, if gait i falls on a share ``rates[i]`` of its rollouts, each
     rollout on its own: the ``expected`` number of gaits failing in the check, the chance of a ``clean``
     check and of ``two_or_more`` failed gaits (the Poisson-binomial distribution of the failing gaits)."""
-    q = 1.0 - (1.0 - np.asarray(rates, float)) ** rollouts  # gait i fails in the check
-    dist = np.array([1.0])
-    for x in q:
-        dist = np.convolve(dist, [1.0 - x, x])
+    q, dist = failing_gaits(rates, rollouts)
     return {"rollouts": int(rollouts), "expected": float(q.sum()), "clean": float(dist[0]),
             "two_or_more": float(dist[2:].sum())}
+
+
+def copies_check(rates, copies: int, samples: int, looks: int = 2) -> dict:
+    """What the fidelity check at ``copies`` starts a gait (``experiment.fidelity_copies``) should see: its
+    ``looks`` (other backend, converged) of ``copies * samples`` rollouts a gait, counted as the check counts
+    them, gait-looks with a failed rollout: the ``expected`` number, its 5-95% range (``low``, ``high``) and
+    the chance of a ``clean`` check, and the fall rate a rollout may have for a clean check with a chance of
+    0.9 (``rate_for_0.9``, the same for every gait)."""
+    rates = np.asarray(rates, float)
+    q, dist = failing_gaits(np.repeat(rates, looks), copies * samples)  # each look on its own
+    cdf = np.cumsum(dist)
+    return {"rollouts": int(copies * samples), "looks": looks, "gait_looks": looks * len(rates),
+            "expected": float(q.sum()), "low": int(np.searchsorted(cdf, 0.05)),
+            "high": int(np.searchsorted(cdf, 0.95)), "clean": float(dist[0]),
+            "rate_for_0.9": float(-np.log(0.9) / (looks * len(rates) * copies * samples))}
 
 
 def _drops(ref, re) -> dict:
@@ -369,6 +392,12 @@ def _print_row(row: dict) -> None:
             print(f"  both groups      {name:15s} a fidelity check of {c['rollouts']} rollouts a gait at these fall "
                   f"rates: {c['expected']:.2f} failed gaits expected, none with a chance of {c['clean']:.2f}, two or "
                   f"more {c['two_or_more']:.2f}", flush=True)
+            copies = DEFAULT.experiment.fidelity_copies
+            c = copies_check(_per_gait(row, name)[0], copies, int(row.get("samples", 4)))
+            print(f"  both groups      {name:15s} the fidelity check at {copies} starts a gait ({c['looks']} looks of "
+                  f"{c['rollouts']} rollouts a gait): {c['expected']:.1f} of {c['gait_looks']} gait-looks with a "
+                  f"fall expected (5-95%: {c['low']}-{c['high']}), none with a chance of {c['clean']:.1e}; a chance "
+                  f"of 0.9 needs a fall rate of {100 * c['rate_for_0.9']:.4f}% or less", flush=True)
     for name, s in row.get("shared_starts", {}).items():
         print(f"  both groups      {name:15s} {s['failed']} falls of {s['gaits']} gaits on {s['rollouts']} shared "
               f"starts: {s['pairs']} pairs of gaits fell on the same start, {s['expected']:.1f} expected if each "

@@ -453,6 +453,15 @@ def test_fall_rate_compares_runs_gait_by_gait_with_the_exact_test(tmp_path, monk
     assert fr.clean_check([0.5, 0.5], 1) == {"rollouts": 1, "expected": 1.0, "clean": 0.25, "two_or_more": 0.25}
     assert fr.clean_check([0.0, 0.0, 0.0]) == {"rollouts": 8, "expected": 0.0, "clean": 1.0, "two_or_more": 0.0}
     assert fr.clean_check([0.1, 0.2, 0.3], 2)["clean"] == pytest.approx((0.9 * 0.8 * 0.7) ** 2)
+    # the check at fidelity_copies C: 2 looks of C x E rollouts a gait, counted in gait-looks, by hand: four
+    # gait-looks failing with 1/2 each (binomial(4, 1/2): cdf 1/16, 5/16, 11/16, 15/16, 1)
+    assert fr.copies_check([0.5, 0.5], 1, 1) == {"rollouts": 1, "looks": 2, "gait_looks": 4, "expected": 2.0,
+                                                 "low": 0, "high": 4, "clean": 1 / 16,
+                                                 "rate_for_0.9": pytest.approx(-np.log(0.9) / 4)}
+    c8 = fr.copies_check([0.1, 0.0, 0.02], 8, 4)  # a clean check: no gait fails in either look
+    assert c8["clean"] == pytest.approx(fr.clean_check([0.1, 0.0, 0.02], 64)["clean"])
+    assert c8["expected"] == pytest.approx(2 * (1 - 0.9 ** 32) + 2 * (1 - 0.98 ** 32))
+    assert "the fidelity check at 8 starts a gait (2 looks of 32 rollouts a gait)" in out
     assert "per-gait drop" not in out and "drop" not in c  # other gaits: a difference, not a drop
     # the same gaits (the same reported fitness) simulated again, e.g. on the other backend: the fidelity check's
     # relative drop per gait, base -> other and reported -> each, median and worst by hand
