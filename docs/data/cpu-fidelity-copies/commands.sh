@@ -31,3 +31,15 @@ MJX_HEXAPOD_PIN_XLA=0 taskset -c 0 python benchmarks/fidelity.py /tmp/posthoc8b/
 MJX_HEXAPOD_PIN_XLA=0 taskset -c 1 python benchmarks/fidelity.py /tmp/posthoc8b/iter4_torque1.0 --backend native --groups final \
   --starts 4 --copies 8 --seed 2025 --json docs/data/cpu-fidelity-copies/paper-iter4/c8_2025.json
 wait
+# A fresh paper-sized run at the 8-start default (docs/data/warp/h200-whole-runs/defaults/run: 5 seeds, MuJoCo Warp on
+# one H200, 2026-12-25): a copy whose config.json names the JAX implementation, one core each, then its fall rates
+mkdir -p /tmp/posthoc50 && rm -rf /tmp/posthoc50/run && cp -r docs/data/warp/h200-whole-runs/defaults/run /tmp/posthoc50/run
+sed -i 's/"mjx_impl": "warp"/"mjx_impl": "jax"/' /tmp/posthoc50/run/config.json
+D=docs/data/warp/h200-whole-runs/defaults
+MJX_HEXAPOD_PIN_XLA=0 taskset -c 0 python benchmarks/fidelity.py /tmp/posthoc50/run --backend native --groups final \
+  --starts 4 --copies 8 --seed 2024 --json $D/c8_2024.json > $D/c8_2024.log 2>&1 &
+MJX_HEXAPOD_PIN_XLA=0 taskset -c 1 python benchmarks/fidelity.py /tmp/posthoc50/run --backend native --groups final \
+  --starts 4 --copies 8 --seed 2025 --json $D/c8_2025.json > $D/c8_2025.log 2>&1
+wait
+MJX_HEXAPOD_PIN_XLA=0 python benchmarks/fall_rate.py /tmp/posthoc50/run --starts 64 --terrains 2 --json $D/fall_rate64.json \
+  > $D/fall_rate64.log 2>&1
