@@ -43,3 +43,4 @@ MJX_HEXAPOD_PIN_XLA=0 taskset -c 1 python benchmarks/fidelity.py /tmp/posthoc50/
 wait
 MJX_HEXAPOD_PIN_XLA=0 python benchmarks/fall_rate.py /tmp/posthoc50/run --starts 64 --terrains 2 --json $D/fall_rate64.json \
   > $D/fall_rate64.log 2>&1
+MJX_HEXAPOD_PIN_XLA=0 python benchmarks/transfer_keep.py /tmp/posthoc50/run > $D/transfer_keep.log 2>&1
