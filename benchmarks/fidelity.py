@@ -68,10 +68,7 @@ def main():
     exp = pipeline.Experiment(store, a.backend or store.meta["backend"], progress=False)
     groups = {}
     if a.groups in ("final", "all"):
-        for name, rec in res["best_gaits"].items():
-            task = "source" if name == "source" else "target"
-            g = Chromosome(jnp.asarray(rec["postures"], jnp.float32), jnp.asarray(rec["length"], jnp.int32))
-            groups[name] = (task, g, rec.get("fitness", rec["ga_fitness"]))
+        groups.update(evaluation.results_groups(res))
     validation = None
     if a.validate:
         if "target" not in res or store.config.experiment.validation_starts < 1:

@@ -597,18 +597,48 @@ def evaluate_run(experiment, keep=None) -> dict:
             g = part("generalisation", lambda: generalisation(experiment, both, jax.random.fold_in(key, 2)))
             out["generalisation"] = {"target_transfer": g[:e.seeds], "target_scratch": g[e.seeds:]}
     if e.video:
-        out["videos"] = {}
-        for name, (task_name, gaits, fit) in groups.items():
-            if name == "target_scratch" and "target_transfer" in out["videos"]:
-                continue
-            if name.startswith("target"):
-                both = np.concatenate([groups["target_transfer"][2], groups["target_scratch"][2]])
-                i = int(np.argmax(both))
-                name = "target_transfer" if i < e.seeds else "target_scratch"
-                task_name, gaits, fit = groups[name]
-                i = i % e.seeds
-            else:
-                i = int(np.argmax(fit))
-            gait = jax.tree.map(lambda x: x[i], gaits)
-            out["videos"][name] = (i, float(fit[i]), video_rollout(experiment.task(task_name, backend="native"), gait))
+        out["videos"] = video_rollouts(experiment, groups)
     return out
+
+
+def video_choice(groups: dict, every: bool = False) -> list:
+    """``[(name, group, seed index)]``: the gaits a run's videos show, from :func:`best_gaits`' groups (or
+    :func:`results_groups`'): the source gait of the highest reported fitness, and the target gait of the
+    highest over both conditions (named by its condition); ``every``: each gait of each final group, named
+    ``GROUP_seedI``."""
+    if every:
+        return [(f"{g}_seed{i}", g, i) for g in FINAL_GROUPS if g in groups
+                for i in range(len(np.asarray(groups[g][2])))]
+    chosen = []
+    if "source" in groups:
+        chosen.append(("source", "source", int(np.argmax(np.asarray(groups["source"][2], float)))))
+    if "target_transfer" in groups and "target_scratch" in groups:
+        seeds = len(np.asarray(groups["target_transfer"][2]))
+        both = np.concatenate([np.asarray(groups[n][2], float) for n in ("target_transfer", "target_scratch")])
+        i = int(np.argmax(both))
+        name = "target_transfer" if i < seeds else "target_scratch"
+        chosen.append((name, name, i % seeds))
+    return chosen
+
+
+def video_rollouts(experiment, groups: dict, every: bool = False) -> dict:
+    """``{name: (seed index, reported fitness, VideoRollout)}`` of the gaits :func:`video_choice` picks,
+    each on its task's native backend."""
+    out = {}
+    for name, group, i in video_choice(groups, every):
+        task_name, gaits, fit = groups[group]
+        gait = jax.tree.map(lambda x: x[i], gaits)
+        out[name] = (i, float(np.asarray(fit, float)[i]),
+                     video_rollout(experiment.task(task_name, backend="native"), gait))
+    return out
+
+
+def results_groups(res: dict) -> dict:
+    """``{name: (task name, Chromosome[G], reported fitness[G])}`` of a finished run's ``results.json``
+    (``best_gaits``): the groups :func:`best_gaits` made, read back; the reported fitness is the validated
+    score where the run validated its final target gaits, else the GA fitness."""
+    groups = {}
+    for name, rec in res.get("best_gaits", {}).items():
+        g = Chromosome(jnp.asarray(rec["postures"], jnp.float32), jnp.asarray(rec["length"], jnp.int32))
+        groups[name] = ("source" if name == "source" else "target", g, rec.get("fitness", rec["ga_fitness"]))
+    return groups

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from pathlib import Path
+
 import numpy as np
 
 from mjx_hexapod import viz
@@ -51,17 +53,19 @@ def figures(res: dict, knowledge, config) -> dict:
     return figs
 
 
-def write_videos(experiment, evals: dict) -> dict:
-    """Render each recorded video rollout (see :mod:`mjx_hexapod.render`); a machine without GL gets a reason."""
+def write_videos(experiment, evals: dict, out=None) -> dict:
+    """Render each recorded video rollout (see :mod:`mjx_hexapod.render`) into ``out`` (default: the run
+    folder); a machine without GL gets a reason."""
     from mjx_hexapod import robot
     from mjx_hexapod.render import render_video
 
-    cfg, out = experiment.config, experiment.out
+    cfg = experiment.config
+    out = experiment.out if out is None else Path(out)
     written = {}
     fps = 1.0 / (cfg.control.record_every * cfg.control.timestep)
     for name, (index, fit, roll) in evals.get("videos", {}).items():  # fit: the fitness reported for the gait
         task = roll.task
-        fname = f"best_{name}_{task.terrain}.mp4"
+        fname = video_file(name, task.terrain)
         xml = robot.mjcf(task.terrain, task.seed, task.config)
         r = render_video(xml, roll.qpos, out / fname, fps)
         entry = {"seed": int(index), "fitness": float(fit), "video_fitness": roll.fitness, "failed": roll.failed,
@@ -73,6 +77,45 @@ def write_videos(experiment, evals: dict) -> dict:
             entry["replay_error_m"] = float(np.max(np.abs(r["replayed_body_pos"] - roll.body_pos)))
         written[name] = entry
     return written
+
+
+def video_file(name: str, terrain: str) -> str:
+    """The file name of a video (:func:`write_videos`)."""
+    return f"best_{name}_{terrain}.mp4"
+
+
+def videos_of_run(run_dir, out=None, every: bool = False) -> dict:
+    """The videos of a finished run made without them (``experiment.video`` false, as on a GPU), or of every
+    best gait (``every``): each gait's unperturbed rollout on native MuJoCo at the run's config, scored and
+    rendered from its recorded states, as a run's own videos are (:func:`write_videos`). Reads the run
+    folder, writes only into ``out`` (default ``RUN_DIR/videos``): the videos and ``videos.json``, which
+    holds for each gait its reported fitness, the video rollout's fitness, whether and why it failed, and
+    the replayed torso path's largest distance from the scored one (``replay_error_m``). Refuses, before
+    simulating, to write over a file already there. Returns ``videos.json``'s content."""
+    import json
+
+    from mjx_hexapod import evaluation, pipeline
+    from mjx_hexapod.store import RunFolderError, RunStore
+
+    run_dir = Path(run_dir)
+    results = run_dir / "results.json"
+    if not results.is_file():
+        raise RunFolderError(f"{run_dir}: no results.json (a finished run folder is needed)")
+    groups = evaluation.results_groups(json.loads(results.read_text()))
+    if not groups:
+        raise RunFolderError(f"{results}: no best_gaits")
+    experiment = pipeline.Experiment(RunStore.open(run_dir), "native", progress=False)
+    out = run_dir / "videos" if out is None else Path(out)
+    terrain = lambda group: "flat" if groups[group][0] == "source" else "rough"
+    files = [video_file(n, terrain(g)) for n, g, _ in evaluation.video_choice(groups, every)] + ["videos.json"]
+    taken = [out / f for f in files if (out / f).exists()]
+    if taken:
+        raise RunFolderError(f"{taken[0]} exists: pass another output folder (--out) rather than write over it")
+    out.mkdir(parents=True, exist_ok=True)
+    written = write_videos(experiment, {"videos": evaluation.video_rollouts(experiment, groups, every)}, out)
+    record = {"run": str(run_dir), "every": every, "videos": written}
+    (out / "videos.json").write_text(json.dumps(record, indent=1))
+    return record
 
 
 def write_all(experiment, res: dict, evals: dict) -> None:

@@ -12,7 +12,8 @@ import numpy as np
 import pytest
 
 import mjx_hexapod as mh
-from mjx_hexapod import evaluation, render, robot, viz
+from mjx_hexapod import evaluation, pipeline, render, robot, viz, writers
+from mjx_hexapod.store import RunFolderError, RunStore
 from mjx_hexapod.task import HexapodTask
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -46,6 +47,54 @@ def test_video_shows_the_scored_rollout(tmp_path, short_config):
     assert frames.shape[1:] == (120, 160, 3) and len(frames) == len(roll.qpos)
     assert frames.std() > 10  # not a blank or single-colour image
     assert np.abs(frames[-1].astype(int) - frames[0].astype(int)).mean() > 0.5  # the robot moved
+
+
+def test_the_videos_show_the_run_s_best_gaits():
+    """The gaits a run's videos show: the source gait of the highest reported fitness, the target gait of the
+    highest over both conditions, named by its condition; ``every``: each gait of each final group."""
+    g = lambda *f: ("target", None, np.asarray(f))
+    groups = {"source": ("source", None, np.asarray([1.0, 3.0, 2.0])), "target_transfer": g(2.0, 2.5, 1.0),
+              "target_scratch": g(2.7, 0.5, 2.6), "initial_transfer": g(9.0, 9.0, 9.0)}
+    assert evaluation.video_choice(groups) == [("source", "source", 1), ("target_scratch", "target_scratch", 0)]
+    groups["target_transfer"] = g(2.0, 2.8, 1.0)
+    assert evaluation.video_choice(groups)[1] == ("target_transfer", "target_transfer", 1)
+    assert evaluation.video_choice({"source": groups["source"]}) == [("source", "source", 1)]
+    every = evaluation.video_choice(groups, every=True)
+    assert [n for n, _, _ in every] == [f"{grp}_seed{i}" for grp in ("source", "target_transfer", "target_scratch")
+                                       for i in range(3)]
+    assert all(n == f"{grp}_seed{i}" for n, grp, i in every)
+
+
+@pytest.mark.filterwarnings("ignore:os.fork:RuntimeWarning")  # imageio-ffmpeg reads the clip back in this process
+def test_videos_of_a_run_made_without_them(smoke_run, tmp_path):
+    """``experiments/video.py RUN`` (``writers.videos_of_run``) on a run made with ``experiment.video`` false:
+    the best source and target gaits' videos, each the unperturbed rollout that the native task scores (the
+    fitness of ``samples=1``), replayed to 1 mm, with the reported fitness beside it; the run folder is not
+    written, and a second call into the same folder refuses before writing anything."""
+    out = smoke_run[0]
+    before = sorted(p.name for p in out.iterdir())
+    groups = evaluation.results_groups(json.loads((out / "results.json").read_text()))
+    record = writers.videos_of_run(out, tmp_path / "videos")
+    assert sorted(p.name for p in out.iterdir()) == before
+    chosen = evaluation.video_choice(groups)
+    assert list(record["videos"]) == [n for n, _, _ in chosen] and len(chosen) == 2
+    exp = pipeline.Experiment(RunStore.open(out), "native", progress=False)
+    for name, group, i in chosen:
+        v = record["videos"][name]
+        task_name, gaits, fit = groups[group]
+        scored = exp.task(task_name, backend="native").evaluate(jax.tree.map(lambda x: x[i:i + 1], gaits), samples=1)
+        assert v["seed"] == i and v["fitness"] == pytest.approx(float(np.asarray(fit)[i]))
+        assert v["video_fitness"] == pytest.approx(float(scored.total[0]), abs=1e-6)
+        assert v["failed"] == bool(sum(v["causes"].values()))
+        assert v["path"] is not None, v.get("reason")
+        assert Path(v["path"]).exists() and v["replay_error_m"] < 1e-3
+    assert json.loads((tmp_path / "videos" / "videos.json").read_text())["videos"] == record["videos"]
+    kept = sorted((tmp_path / "videos").iterdir())
+    with pytest.raises(RunFolderError, match="exists"):
+        writers.videos_of_run(out, tmp_path / "videos")
+    assert sorted((tmp_path / "videos").iterdir()) == kept
+    with pytest.raises(RunFolderError, match="no results.json"):
+        writers.videos_of_run(tmp_path / "videos", tmp_path / "other")
 
 
 def test_without_egl_the_package_runs_and_says_why_no_video(tmp_path):

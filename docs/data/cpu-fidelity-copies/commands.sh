@@ -44,3 +44,5 @@ wait
 MJX_HEXAPOD_PIN_XLA=0 python benchmarks/fall_rate.py /tmp/posthoc50/run --starts 64 --terrains 2 --json $D/fall_rate64.json \
   > $D/fall_rate64.log 2>&1
 MJX_HEXAPOD_PIN_XLA=0 python benchmarks/transfer_keep.py /tmp/posthoc50/run > $D/transfer_keep.log 2>&1
+MJX_HEXAPOD_PIN_XLA=0 python experiments/video.py /tmp/posthoc50/run --every --out /tmp/vid50-every > $D/videos_every.log 2>&1
+cp /tmp/vid50-every/videos.json $D/videos_every.json
