@@ -7,7 +7,8 @@
 #                                                  --target-generations 20 --block 10: at the defaults the whole run
 #                                                  takes about 17 min on an H200, more than one 10-minute command);
 #                                                  WARP=1: warp-lang brought as for `warp` (warp-stage first), for
-#                                                  ARGS with --control.mjx_impl warp
+#                                                  ARGS with --control.mjx_impl warp; KEEP_RUN=1: the run
+#                                                  folder back too (paper_run.tgz, no checkpoints)
 #   bash benchmarks/gpu_suite.sh study  OUT [RUN [ARGS...]]  # the 20-seed study (experiments/study.py
 #                                                  --preset study ARGS), resumable: an existing RUN is continued;
 #                                                  ARGS with --control.mjx_impl warp, or WARP=1 (the preset's
@@ -203,6 +204,9 @@ paper)
   python benchmarks/protocol.py --out /tmp/paper --json "$out/paper.json" --repeat "${REPEAT:-0}" "${@:3}"
   kill $copier 2>/dev/null
   cp /tmp/paper/results.json "$out/paper_results.json"; cp /tmp/paper/metrics.jsonl "$out/paper_metrics.jsonl"
+  # KEEP_RUN=1: the run folder too, less its checkpoints (for post-hoc looks: benchmarks/fidelity.py,
+  # experiments/video.py), as OUT/paper_run.tgz
+  if [ "${KEEP_RUN:-0}" = 1 ]; then tar czf "$out/paper_run.tgz" -C /tmp --exclude=checkpoints paper && ls -l "$out/paper_run.tgz"; fi
   ;;
 study)
   run=${3:-$out/study-run}
