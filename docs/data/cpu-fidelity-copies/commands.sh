@@ -46,3 +46,11 @@ MJX_HEXAPOD_PIN_XLA=0 python benchmarks/fall_rate.py /tmp/posthoc50/run --starts
 MJX_HEXAPOD_PIN_XLA=0 python benchmarks/transfer_keep.py /tmp/posthoc50/run > $D/transfer_keep.log 2>&1
 MJX_HEXAPOD_PIN_XLA=0 python experiments/video.py /tmp/posthoc50/run --every --out /tmp/vid50-every > $D/videos_every.log 2>&1
 cp /tmp/vid50-every/videos.json $D/videos_every.json
+# Every best gait's video of the two quick runs at the 8-start default (/tmp/q48/n0, n1 above), and the two a run
+# shows (the run's own videos: the same rollouts, bit for bit)
+for r in n0 n1; do
+  MJX_HEXAPOD_PIN_XLA=0 python experiments/video.py /tmp/q48/$r --out /tmp/q48/$r-best
+  MJX_HEXAPOD_PIN_XLA=0 python experiments/video.py /tmp/q48/$r --every --out /tmp/q48/$r-every > docs/data/cpu-fidelity-copies/${r}_videos_every.log
+  cp /tmp/q48/$r-every/videos.json docs/data/cpu-fidelity-copies/${r}_videos_every.json
+  cp /tmp/q48/$r-best/videos.json docs/data/cpu-fidelity-copies/${r}_videos_best.json
+done
