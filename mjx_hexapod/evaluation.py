@@ -637,8 +637,8 @@ def results_groups(res: dict) -> dict:
     """``{name: (task name, Chromosome[G], reported fitness[G])}`` of a finished run's ``results.json``
     (``best_gaits``): the groups :func:`best_gaits` made, read back; the reported fitness is the validated
     score where the run validated its final target gaits, else the GA fitness."""
-    groups = {}
-    for name, rec in res.get("best_gaits", {}).items():
-        g = Chromosome(jnp.asarray(rec["postures"], jnp.float32), jnp.asarray(rec["length"], jnp.int32))
-        groups[name] = ("source" if name == "source" else "target", g, rec.get("fitness", rec["ga_fitness"]))
-    return groups
+    from mjx_hexapod.analysis import gaits_from_records
+
+    return {name: ("source" if name == "source" else "target", jax.tree.map(jnp.asarray, gaits_from_records(rec)),
+                   rec.get("fitness", rec["ga_fitness"]))
+            for name, rec in res.get("best_gaits", {}).items()}

@@ -106,8 +106,8 @@ def videos_of_run(run_dir, out=None, every: bool = False) -> dict:
         raise RunFolderError(f"{results}: no best_gaits")
     experiment = pipeline.Experiment(RunStore.open(run_dir), "native", progress=False)
     out = run_dir / "videos" if out is None else Path(out)
-    terrain = lambda group: "flat" if groups[group][0] == "source" else "rough"
-    files = [video_file(n, terrain(g)) for n, g, _ in evaluation.video_choice(groups, every)] + ["videos.json"]
+    files = [video_file(n, experiment.task(groups[g][0], backend="native").terrain)
+             for n, g, _ in evaluation.video_choice(groups, every)] + ["videos.json"]
     taken = [out / f for f in files if (out / f).exists()]
     if taken:
         raise RunFolderError(f"{taken[0]} exists: pass another output folder (--out) rather than write over it")

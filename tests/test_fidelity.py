@@ -24,10 +24,8 @@ def _best_groups(out, fidelity_starts: int):
     store = RunStore.open(out)
     store.config = override(store.config, {"experiment.fidelity_starts": fidelity_starts})
     exp = pipeline.Experiment(store, "native", progress=False)
-    groups = {}
-    for name, rec in res["best_gaits"].items():
-        g = Chromosome(jnp.asarray(rec["postures"], jnp.float32), jnp.asarray(rec["length"], jnp.int32))
-        groups[name] = ("source" if name == "source" else "target", g, rec["ga_fitness"])
+    groups = {name: (task, g, res["best_gaits"][name]["ga_fitness"])
+              for name, (task, g, _) in evaluation.results_groups(res).items()}
     return res, exp, groups
 
 
