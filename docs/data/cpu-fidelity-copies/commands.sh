@@ -54,3 +54,18 @@ for r in n0 n1; do
   cp /tmp/q48/$r-every/videos.json docs/data/cpu-fidelity-copies/${r}_videos_every.json
   cp /tmp/q48/$r-best/videos.json docs/data/cpu-fidelity-copies/${r}_videos_best.json
 done
+# The second fresh paper-sized run at the 8-start default (docs/data/warp/h100-whole-runs/defaults/run: 5 seeds, MuJoCo
+# Warp on one H100, 2026-12-25, fifty-first session): the same looks as for the H200 run above
+mkdir -p /tmp/posthoc51 && rm -rf /tmp/posthoc51/run && cp -r docs/data/warp/h100-whole-runs/defaults/run /tmp/posthoc51/run
+sed -i 's/"mjx_impl": "warp"/"mjx_impl": "jax"/' /tmp/posthoc51/run/config.json
+D=docs/data/warp/h100-whole-runs/defaults
+MJX_HEXAPOD_PIN_XLA=0 taskset -c 0 python benchmarks/fidelity.py /tmp/posthoc51/run --backend native --groups final \
+  --starts 4 --copies 8 --seed 2024 --json $D/c8_2024.json > $D/c8_2024.log 2>&1 &
+MJX_HEXAPOD_PIN_XLA=0 taskset -c 1 python benchmarks/fidelity.py /tmp/posthoc51/run --backend native --groups final \
+  --starts 4 --copies 8 --seed 2025 --json $D/c8_2025.json > $D/c8_2025.log 2>&1
+wait
+MJX_HEXAPOD_PIN_XLA=0 python benchmarks/fall_rate.py /tmp/posthoc51/run --starts 64 --terrains 2 --json $D/fall_rate64.json \
+  > $D/fall_rate64.log 2>&1
+MJX_HEXAPOD_PIN_XLA=0 python benchmarks/transfer_keep.py /tmp/posthoc51/run > $D/transfer_keep.log 2>&1
+MJX_HEXAPOD_PIN_XLA=0 python experiments/video.py /tmp/posthoc51/run --every --out /tmp/vid51-every > $D/videos_every.log 2>&1
+cp /tmp/vid51-every/videos.json $D/videos_every.json

@@ -55,16 +55,17 @@ for study, folder, impl in STUDIES:
     for name, path, copies in looks:
         print(f"| {name} | {copies} | {cells(path)} |")
 
-# A fresh paper-sized run at the 8-start default (5 seeds, MuJoCo Warp on one H200, 2026-12-25): its own check
-# (MJX on Warp; native the other backend) and two post-hoc looks natively on this CPU (MJX by the JAX
-# implementation the other backend there), docs/data/warp/h200-whole-runs/defaults/
-FRESH = HERE.parent / "warp" / "h200-whole-runs" / "defaults"
-print()
-print("| `warp/h200-whole-runs/defaults`, 5 seeds | starts a gait | transfer: median drop, other backend / converged "
-      "| scratch: the same | worst drop, final target gaits | gaits with a failed rollout (of 10 gaits x 2 looks) "
-      "| source: worst drop |")
-print("|---|---:|---|---|---:|---:|---:|")
-for name, path in [("the run's own check (MJX on Warp; native the other backend)", FRESH / "run" / "results.json"),
-                   ("post-hoc, native, `--copies 8 --seed 2024`", FRESH / "c8_2024.json"),
-                   ("post-hoc, native, `--copies 8 --seed 2025`", FRESH / "c8_2025.json")]:
-    print(f"| {name} | 8 | {cells(path)} |")
+# The fresh paper-sized runs at the 8-start default (5 seeds, MuJoCo Warp, 2026-12-25: one H200, fiftieth session;
+# one H100, fifty-first): each run's own check (MJX on Warp; native the other backend) and two post-hoc looks
+# natively on this CPU (MJX by the JAX implementation the other backend there), docs/data/warp/*-whole-runs/defaults/
+for card in ("h200", "h100"):
+    fresh = HERE.parent / "warp" / f"{card}-whole-runs" / "defaults"
+    print()
+    print(f"| `warp/{card}-whole-runs/defaults`, 5 seeds | starts a gait | transfer: median drop, other backend / "
+          "converged | scratch: the same | worst drop, final target gaits | gaits with a failed rollout (of 10 gaits "
+          "x 2 looks) | source: worst drop |")
+    print("|---|---:|---|---|---:|---:|---:|")
+    for name, path in [("the run's own check (MJX on Warp; native the other backend)", fresh / "run" / "results.json"),
+                       ("post-hoc, native, `--copies 8 --seed 2024`", fresh / "c8_2024.json"),
+                       ("post-hoc, native, `--copies 8 --seed 2025`", fresh / "c8_2025.json")]:
+        print(f"| {name} | 8 | {cells(path)} |")
