@@ -31,21 +31,25 @@ MJX_HEXAPOD_PIN_XLA=0 taskset -c 0 python benchmarks/fidelity.py /tmp/posthoc8b/
 MJX_HEXAPOD_PIN_XLA=0 taskset -c 1 python benchmarks/fidelity.py /tmp/posthoc8b/iter4_torque1.0 --backend native --groups final \
   --starts 4 --copies 8 --seed 2025 --json docs/data/cpu-fidelity-copies/paper-iter4/c8_2025.json
 wait
-# A fresh paper-sized run at the 8-start default (docs/data/warp/h200-whole-runs/defaults/run: 5 seeds, MuJoCo Warp on
-# one H200, 2026-12-25): a copy whose config.json names the JAX implementation, one core each, then its fall rates
-mkdir -p /tmp/posthoc50 && rm -rf /tmp/posthoc50/run && cp -r docs/data/warp/h200-whole-runs/defaults/run /tmp/posthoc50/run
-sed -i 's/"mjx_impl": "warp"/"mjx_impl": "jax"/' /tmp/posthoc50/run/config.json
-D=docs/data/warp/h200-whole-runs/defaults
-MJX_HEXAPOD_PIN_XLA=0 taskset -c 0 python benchmarks/fidelity.py /tmp/posthoc50/run --backend native --groups final \
-  --starts 4 --copies 8 --seed 2024 --json $D/c8_2024.json > $D/c8_2024.log 2>&1 &
-MJX_HEXAPOD_PIN_XLA=0 taskset -c 1 python benchmarks/fidelity.py /tmp/posthoc50/run --backend native --groups final \
-  --starts 4 --copies 8 --seed 2025 --json $D/c8_2025.json > $D/c8_2025.log 2>&1
-wait
-MJX_HEXAPOD_PIN_XLA=0 python benchmarks/fall_rate.py /tmp/posthoc50/run --starts 64 --terrains 2 --json $D/fall_rate64.json \
-  > $D/fall_rate64.log 2>&1
-MJX_HEXAPOD_PIN_XLA=0 python benchmarks/transfer_keep.py /tmp/posthoc50/run > $D/transfer_keep.log 2>&1
-MJX_HEXAPOD_PIN_XLA=0 python experiments/video.py /tmp/posthoc50/run --every --out /tmp/vid50-every > $D/videos_every.log 2>&1
-cp /tmp/vid50-every/videos.json $D/videos_every.json
+# The fresh paper-sized runs at the 8-start default (docs/data/warp/CARD-whole-runs/defaults/run: 5 seeds, MuJoCo Warp,
+# 2026-12-25): a copy whose config.json names the JAX implementation, the two keys' looks one core each, then its
+# fall rates, the transfer's keep and every best gait's video. fresh_run_looks CARD TAG (TAG names the /tmp folders)
+fresh_run_looks() {
+  local card=$1 tag=$2 D=docs/data/warp/$1-whole-runs/defaults
+  mkdir -p /tmp/posthoc$tag && rm -rf /tmp/posthoc$tag/run && cp -r $D/run /tmp/posthoc$tag/run
+  sed -i 's/"mjx_impl": "warp"/"mjx_impl": "jax"/' /tmp/posthoc$tag/run/config.json
+  MJX_HEXAPOD_PIN_XLA=0 taskset -c 0 python benchmarks/fidelity.py /tmp/posthoc$tag/run --backend native --groups final \
+    --starts 4 --copies 8 --seed 2024 --json $D/c8_2024.json > $D/c8_2024.log 2>&1 &
+  MJX_HEXAPOD_PIN_XLA=0 taskset -c 1 python benchmarks/fidelity.py /tmp/posthoc$tag/run --backend native --groups final \
+    --starts 4 --copies 8 --seed 2025 --json $D/c8_2025.json > $D/c8_2025.log 2>&1
+  wait
+  MJX_HEXAPOD_PIN_XLA=0 python benchmarks/fall_rate.py /tmp/posthoc$tag/run --starts 64 --terrains 2 --json $D/fall_rate64.json \
+    > $D/fall_rate64.log 2>&1
+  MJX_HEXAPOD_PIN_XLA=0 python benchmarks/transfer_keep.py /tmp/posthoc$tag/run > $D/transfer_keep.log 2>&1
+  MJX_HEXAPOD_PIN_XLA=0 python experiments/video.py /tmp/posthoc$tag/run --every --out /tmp/vid$tag-every > $D/videos_every.log 2>&1
+  cp /tmp/vid$tag-every/videos.json $D/videos_every.json
+}
+fresh_run_looks h200 50  # one H200, fiftieth session
 # Every best gait's video of the two quick runs at the 8-start default (/tmp/q48/n0, n1 above), and the two a run
 # shows (the run's own videos: the same rollouts, bit for bit)
 for r in n0 n1; do
@@ -54,18 +58,4 @@ for r in n0 n1; do
   cp /tmp/q48/$r-every/videos.json docs/data/cpu-fidelity-copies/${r}_videos_every.json
   cp /tmp/q48/$r-best/videos.json docs/data/cpu-fidelity-copies/${r}_videos_best.json
 done
-# The second fresh paper-sized run at the 8-start default (docs/data/warp/h100-whole-runs/defaults/run: 5 seeds, MuJoCo
-# Warp on one H100, 2026-12-25, fifty-first session): the same looks as for the H200 run above
-mkdir -p /tmp/posthoc51 && rm -rf /tmp/posthoc51/run && cp -r docs/data/warp/h100-whole-runs/defaults/run /tmp/posthoc51/run
-sed -i 's/"mjx_impl": "warp"/"mjx_impl": "jax"/' /tmp/posthoc51/run/config.json
-D=docs/data/warp/h100-whole-runs/defaults
-MJX_HEXAPOD_PIN_XLA=0 taskset -c 0 python benchmarks/fidelity.py /tmp/posthoc51/run --backend native --groups final \
-  --starts 4 --copies 8 --seed 2024 --json $D/c8_2024.json > $D/c8_2024.log 2>&1 &
-MJX_HEXAPOD_PIN_XLA=0 taskset -c 1 python benchmarks/fidelity.py /tmp/posthoc51/run --backend native --groups final \
-  --starts 4 --copies 8 --seed 2025 --json $D/c8_2025.json > $D/c8_2025.log 2>&1
-wait
-MJX_HEXAPOD_PIN_XLA=0 python benchmarks/fall_rate.py /tmp/posthoc51/run --starts 64 --terrains 2 --json $D/fall_rate64.json \
-  > $D/fall_rate64.log 2>&1
-MJX_HEXAPOD_PIN_XLA=0 python benchmarks/transfer_keep.py /tmp/posthoc51/run > $D/transfer_keep.log 2>&1
-MJX_HEXAPOD_PIN_XLA=0 python experiments/video.py /tmp/posthoc51/run --every --out /tmp/vid51-every > $D/videos_every.log 2>&1
-cp /tmp/vid51-every/videos.json $D/videos_every.json
+fresh_run_looks h100 51  # one H100, fifty-first session
