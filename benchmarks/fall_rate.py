@@ -290,8 +290,13 @@ def compare(base: dict, other: dict) -> dict:
     physics (``--backend mjx``, ``--physics``), what the simulator changes, measured on every rollout of the
     look rather than on the fidelity check's few. ``reported_drop``: the same from the fitness the run
     reported for each gait to ``base``'s and to ``other``'s mean (the fidelity bars' measure, on this look's
-    rollouts)."""
+    rollouts).
+
+    ``worst``: the failed rollout's score in each row (``fitness.worst``, -2 where a row does not say). Where
+    they differ, the fitness (not the fall rates) is on two scales: score both at one value (``--physics
+    '{"fitness.worst": -2.0}'`` for the other run), as :func:`main` says."""
     out = {}
+    worst = [float(base.get("worst", -2.0)), float(other.get("worst", -2.0))]
     for look in LOOKS:
         if look not in base["groups"][GROUPS[0]] or look not in other["groups"][GROUPS[0]]:
             continue
@@ -303,7 +308,7 @@ def compare(base: dict, other: dict) -> dict:
                      "fitness": [float(ma.mean()), float(mb.mean())], "fitness_diff": float(mb.mean() - ma.mean()),
                      "fitness_p": paired_test(mb, ma)["p_value"], "pairs": int(ra.size),
                      "fall_rate_rho": float(rho.statistic) if rho else float("nan"),
-                     "fall_rate_rho_p": float(rho.pvalue) if rho else float("nan")}
+                     "fall_rate_rho_p": float(rho.pvalue) if rho else float("nan"), "worst": worst}
         rep = [np.concatenate([np.asarray(row["groups"][g]["reported_fitness"], float) for g in GROUPS])
                for row in (base, other)]
         if rep[0].shape == rep[1].shape == ma.shape and np.array_equal(rep[0], rep[1]):  # the same run's gaits
@@ -350,7 +355,13 @@ def main() -> int:
             _print_row(row)
     for row in rows[1:]:
         print(f"{_label(row)} against {_label(rows[0])} (paired by seed and group, exact Wilcoxon):", flush=True)
-        for look, c in compare(rows[0], row).items():
+        looks = compare(rows[0], row)
+        w = next(iter(looks.values()), {}).get("worst", [None, None])
+        if w[0] != w[1]:
+            print(f"  note: a failed rollout scores {w[1]:g} in {_label(row)} and {w[0]:g} in {_label(rows[0])}: the "
+                  f"fitness below is on two scales (the fall rates are not); score both alike with --physics "
+                  f"'{{\"fitness.worst\": {w[0]:g}}}'", flush=True)
+        for look, c in looks.items():
             print(f"  {look:15s} fall rate {100 * c['fall_rate'][0]:.2f}% -> {100 * c['fall_rate'][1]:.2f}% "
                   f"(p {c['fall_rate_p']:.3f})  fitness {c['fitness'][0]:.3f} -> {c['fitness'][1]:.3f} "
                   f"({c['fitness_diff']:+.3f}, p {c['fitness_p']:.3f})  per-gait fall rates correlated "

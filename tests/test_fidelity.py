@@ -444,6 +444,13 @@ def test_fall_rate_compares_runs_gait_by_gait_with_the_exact_test(tmp_path, monk
     assert fr.main() == 0
     out = capsys.readouterr().out
     assert "b against a" in out and "fall rate 37.50% -> 2.50% (p 0.062)" in out, out
+    assert "two scales" not in out  # both rows score a failed rollout at -2
+    assert c["worst"] == [-2.0, -2.0] and fr.compare(base, {**other, "worst": -10.0})["fresh starts"]["worst"] == [-2.0, -10.0]
+    files[-1].write_text(json.dumps([{**other, "worst": -10.0}]))  # a run that scored its falls at -10
+    assert fr.main() == 0
+    out_w = capsys.readouterr().out
+    assert "note: a failed rollout scores -10 in b and -2 in a: the fitness below is on two scales" in out_w, out_w
+    assert """--physics '{"fitness.worst": -2}'""" in out_w, out_w
     # the chance of a clean fidelity check (2 x E = 8 rollouts a gait, E = 4 where the row does not say): b's
     # gaits fall on 0, 1, 1, 0, 0 of 16, so each of two fails the check with q = 1 - (15/16)^8
     q = 1 - (15 / 16) ** 8
