@@ -284,6 +284,26 @@ def _place_proxies(mx, ground: Ground, d, config: Config):
     return mx, d
 
 
+def batched_from_start(tree, like):
+    """``tree`` with ``+0`` taken from ``like`` (the rollout's start state) subtracted from each array leaf, so that
+    under ``vmap``, where ``like`` is batched, every leaf is batched; for a finite ``like`` the values are the
+    same bit for bit (``x - (+0)`` is ``x``, signed zeros and infinities included; booleans are or-ed with false).
+
+    Given as a scan's initial carry, it lets vmap's scan rule settle which carries are batched in its first pass
+    over the body. With a carry partly unbatched at the start (the model's constant data fields, the statistics'
+    zeros), the rule batches the body once, finds more of the carry batched, and batches it again. For the
+    rollout's two nested scans that second pass is about a quarter of tracing a runs-vmapped evaluation on the
+    JAX implementation (docs/performance.md, "Target 5 on Warp: where a repeat's tracing goes";
+    ``docs/data/cpu-trace/trace_time.py``)."""
+    zero = jnp.abs(jnp.ravel(like)[0]) * 0  # +0, batched wherever ``like`` is
+
+    def mark(x):
+        if not hasattr(x, "dtype"):
+            return x
+        return x | (zero != 0) if x.dtype == jnp.bool_ else x - zero.astype(x.dtype)
+    return jax.tree.map(mark, tree)
+
+
 def _mjx_rollout_one(mx, ground: Ground, chromosome: Chromosome, qpos0, config: Config, record_qpos: bool):
     settle, rec = config.settle_steps, config.control.record_every
     data = (mjx.make_data(mx) if ground.data0 is None else ground.data0).replace(qpos=qpos0)
@@ -310,6 +330,10 @@ def _mjx_rollout_one(mx, ground: Ground, chromosome: Chromosome, qpos0, config: 
 
     zero = jnp.float32(0.0)
     carry = (data, zero, jnp.float32(-jnp.inf), zero, jnp.bool_(False))
+    # the JAX implementation: each scan's carry batched from its start (Warp's shared contact buffer must stay
+    # unbatched)
+    batched = (lambda c: batched_from_start(c, qpos0)) if ground.data0 is None else (lambda c: c)
+    carry = batched(carry)
     # The settling runs as whole segments of ``rec`` steps where it can (``settle`` a multiple of
     # ``rec``, as in every preset), in the same scan as the walk: the program then holds one copy of
     # ``mjx.step``, not two (a scan for the settling and another for the walk trace it twice: twice
@@ -322,7 +346,7 @@ def _mjx_rollout_one(mx, ground: Ground, chromosome: Chromosome, qpos0, config: 
     first_step = lead + jnp.arange(rec)
 
     def segment(carry, j):
-        carry, _ = jax.lax.scan(physics_step, carry, first_step + j * rec)
+        carry, _ = jax.lax.scan(physics_step, batched(carry), first_step + j * rec)
         return carry, frame(carry[0])
 
     settling = settle // rec  # segments before the walk's first frame (frame 0 ends the last of them)

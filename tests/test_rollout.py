@@ -254,3 +254,47 @@ def test_only_tasks_that_differ_in_their_table_share_a_packed_call(short_config)
     assert not _same_but_table(window[0], HexapodTask("rough", 0, override(short_config, {"fitness.samples": 2}), "mjx"))
     with pytest.raises(ValueError, match="needs a table"):
         window[0].with_table(None)
+
+
+def test_the_scans_carries_are_batched_from_the_start_and_keep_every_value(short_config, monkeypatch):
+    """``rollout.batched_from_start`` (the JAX implementation's rollout gives it each scan's initial carry, so
+    that vmap's scan rule batches the body once instead of twice): under ``vmap`` every array leaf comes out
+    batched, with the values of the leaves it was given bit for bit (signed zeros, infinities, integers and
+    booleans included); the rollouts with it equal those without it to the last bit, on rough ground under a
+    vmap over runs as the pipeline traces them."""
+    from jax._src.interpreters.batching import BatchTracer
+
+    from mjx_hexapod import rollout as rollout_mod
+
+    tree = (jnp.float32(-0.0), jnp.float32(-jnp.inf), jnp.arange(3), jnp.bool_(False), jnp.float32(2.5), 7)
+    seen = []
+
+    def mark(q):
+        out = rollout_mod.batched_from_start(tree, q)
+        seen.append([isinstance(x, BatchTracer) for x in out[:5]] + [out[5] == 7])
+        return out[:5]
+
+    got = jax.vmap(mark)(jnp.array([[0.3, -1.0], [-0.2, 4.0]]))
+    assert seen == [[True] * 6]
+    for g, want in zip(got, tree):
+        g = np.asarray(g)
+        assert g.shape[0] == 2 and g.dtype == np.asarray(want).dtype
+        np.testing.assert_array_equal(g, np.broadcast_to(np.asarray(want), g.shape))
+    assert np.all(np.signbit(np.asarray(got[0])))  # -0.0 stays -0.0
+
+    task = HexapodTask("rough", 0, short_config, "mjx")
+    batch = genome.stack([mh.tripod_gait(short_config), mh.tripod_gait(short_config, swing_deg=10.0)])
+    offsets = jnp.array([[0.0, 0.0, 0.0], [0.01, -0.01, 0.05]])
+    qpos = jax.vmap(lambda o: rollout_mod.start_qpos(task.qpos0, o))(offsets)
+    runs = jax.tree.map(lambda x: jnp.stack([x, x[::-1]]), (batch, qpos))  # 2 runs of 2 rollouts
+
+    def trajectories():  # a fresh program each time, as the pipeline's runs vmap traces the rollout
+        f = jax.jit(jax.vmap(lambda c, q: rollout_mod.rollout_mjx(task.mx, task.ground, c, q, short_config)))
+        return jax.tree.map(np.asarray, f(*runs))
+
+    with_it = trajectories()
+    monkeypatch.setattr(rollout_mod, "batched_from_start", lambda carry, like: carry)
+    without = trajectories()
+    for a, b in zip(jax.tree.leaves(with_it), jax.tree.leaves(without)):
+        np.testing.assert_array_equal(a, b)
+    assert with_it.body_pos.shape[:2] == (2, 2) and not np.any(with_it.nan)
