@@ -292,9 +292,9 @@ def batched_from_start(tree, like):
     Given as a scan's initial carry, it lets vmap's scan rule settle which carries are batched in its first pass
     over the body. With a carry partly unbatched at the start (the model's constant data fields, the statistics'
     zeros), the rule batches the body once, finds more of the carry batched, and batches it again. For the
-    rollout's two nested scans that second pass is about a quarter of tracing a runs-vmapped evaluation on the
-    JAX implementation (docs/performance.md, "Target 5 on Warp: where a repeat's tracing goes";
-    ``docs/data/cpu-trace/trace_time.py``)."""
+    rollout's two nested scans that second pass was about a third of tracing a runs-vmapped evaluation on the
+    JAX implementation (docs/performance.md, "Target 5 on Warp: where a repeat's tracing goes, and a lever for
+    the JAX implementation's tracing"; ``docs/data/cpu-trace/trace_time.py``)."""
     zero = jnp.abs(jnp.ravel(like)[0]) * 0  # +0, batched wherever ``like`` is
 
     def mark(x):
