@@ -212,6 +212,12 @@ def _per_gait(row: dict, look: str) -> tuple[np.ndarray, np.ndarray]:
     return np.concatenate(rates), np.concatenate(means)
 
 
+def failed_score(row: dict) -> float:
+    """What a failed rollout scored in a row's means: its ``worst`` (the run's ``fitness.worst``, unless
+    ``--physics`` changed it), -2 for rows written before it was stored."""
+    return float(row.get("worst", -2.0))
+
+
 def falls_and_speed(row: dict, look: str) -> dict:
     """Are the gaits that fall the fast ones? Per gait of a row's look (both groups): the fall rate and the
     mean fitness of the rollouts that did not fail (``upright``: a failed rollout scores ``fitness.worst``,
@@ -220,7 +226,7 @@ def falls_and_speed(row: dict, look: str) -> dict:
     with their numbers. A positive rho with a lower ``mean`` for the fallers says the falls come with speed
     but cost more than the speed gains: the objective prefers the gaits that do not fall, and only the
     search's few rollouts per evaluation miss them."""
-    worst = float(row.get("worst", -2.0))
+    worst = failed_score(row)
     looks = [row["groups"][g][look] for g in GROUPS]
     fell = np.concatenate([s["gait_failed"] for s in looks]).astype(float)
     per = np.concatenate([np.full(s["gaits"], s["rollouts"] / s["gaits"]) for s in looks])  # rollouts a gait
@@ -296,7 +302,7 @@ def compare(base: dict, other: dict) -> dict:
     they differ, the fitness (not the fall rates) is on two scales: score both at one value (``--physics
     '{"fitness.worst": -2.0}'`` for the other run), as :func:`main` says."""
     out = {}
-    worst = [float(base.get("worst", -2.0)), float(other.get("worst", -2.0))]
+    worst = [failed_score(base), failed_score(other)]
     for look in LOOKS:
         if look not in base["groups"][GROUPS[0]] or look not in other["groups"][GROUPS[0]]:
             continue
@@ -355,13 +361,12 @@ def main() -> int:
             _print_row(row)
     for row in rows[1:]:
         print(f"{_label(row)} against {_label(rows[0])} (paired by seed and group, exact Wilcoxon):", flush=True)
-        looks = compare(rows[0], row)
-        w = next(iter(looks.values()), {}).get("worst", [None, None])
-        if w[0] != w[1]:
-            print(f"  note: a failed rollout scores {w[1]:g} in {_label(row)} and {w[0]:g} in {_label(rows[0])}: the "
+        w0, w1 = failed_score(rows[0]), failed_score(row)
+        if w0 != w1:
+            print(f"  note: a failed rollout scores {w1:g} in {_label(row)} and {w0:g} in {_label(rows[0])}: the "
                   f"fitness below is on two scales (the fall rates are not); score both alike with --physics "
-                  f"'{{\"fitness.worst\": {w[0]:g}}}'", flush=True)
-        for look, c in looks.items():
+                  f"'{{\"fitness.worst\": {w0:g}}}'", flush=True)
+        for look, c in compare(rows[0], row).items():
             print(f"  {look:15s} fall rate {100 * c['fall_rate'][0]:.2f}% -> {100 * c['fall_rate'][1]:.2f}% "
                   f"(p {c['fall_rate_p']:.3f})  fitness {c['fitness'][0]:.3f} -> {c['fitness'][1]:.3f} "
                   f"({c['fitness_diff']:+.3f}, p {c['fitness_p']:.3f})  per-gait fall rates correlated "
