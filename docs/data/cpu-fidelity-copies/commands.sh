@@ -59,3 +59,14 @@ for r in n0 n1; do
   cp /tmp/q48/$r-best/videos.json docs/data/cpu-fidelity-copies/${r}_videos_best.json
 done
 fresh_run_looks h100 51  # one H100, fifty-first session
+# Both fresh runs' fall rates under a second key (fifty-second session), one core each
+fall_rate_k7() {
+  local card=$1 tag=$2 cpu=$3 D=docs/data/warp/$1-whole-runs/defaults
+  mkdir -p /tmp/posthoc$tag && rm -rf /tmp/posthoc$tag/run && cp -r $D/run /tmp/posthoc$tag/run
+  sed -i 's/"mjx_impl": "warp"/"mjx_impl": "jax"/' /tmp/posthoc$tag/run/config.json
+  MJX_HEXAPOD_PIN_XLA=0 taskset -c $cpu python benchmarks/fall_rate.py /tmp/posthoc$tag/run --starts 64 --terrains 2 --key 7 \
+    --json $D/fall_rate64_k7.json > $D/fall_rate64_k7.log 2>&1
+}
+fall_rate_k7 h100 52h100 0 &
+fall_rate_k7 h200 52h200 1
+wait
