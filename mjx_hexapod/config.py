@@ -103,6 +103,8 @@ class ControlConfig:
     cycle_period: float = F(0.8, "time of one cycle of postures [s] (timing 'cycle')")
     interpolation: str = F("linear", "'linear' (targets move linearly between postures) or 'hold'")
     settle_time: float = F(0.5, "time standing in the initial posture before walking [s]")
+    start_ramp: float = F(0.0, "time over which the walk's targets blend in from the initial posture, linearly "
+                               "[s] (0: the paper's start, every posture at full amplitude from the first step)")
     episode_time: float = F(4.0, "walking time that is scored [s]")
     record_every: int = F(10, "physics steps between recorded frames (and video frames)")
 
@@ -423,6 +425,8 @@ def validate(c: Config) -> Config:
            f">= mgg.max_postures * control.timestep ({g.max_postures * k.timestep})")
     _check(k.interpolation in ("linear", "hold"), "control.interpolation", k.interpolation, "'linear' or 'hold'")
     _check(k.settle_time >= 0, "control.settle_time", k.settle_time, ">= 0")
+    _check(0 <= k.start_ramp <= k.episode_time, "control.start_ramp", k.start_ramp,
+           f"0..control.episode_time ({k.episode_time} s)")
     _check(k.episode_time >= k.timestep * k.record_every, "control.episode_time", k.episode_time,
            ">= one recorded frame")
     _check(1 <= k.record_every <= 1000, "control.record_every", k.record_every, "1..1000")

@@ -105,7 +105,9 @@ def joint_targets(chromosome: Chromosome, step, config: Config = DEFAULT):
     segment ``k`` (:func:`posture_steps` long) moves the target from posture
     ``k-1`` to posture ``k`` (indices modulo n; segment 0 starts from the
     initial posture), linearly (``interpolation="linear"``) or by holding
-    posture ``k`` (``"hold"``). The cycle repeats until the episode ends.
+    posture ``k`` (``"hold"``). The cycle repeats until the episode ends. With ``control.start_ramp`` > 0
+    the walk's targets blend in from the initial posture: at walking step ``i`` the target is
+    ``init + w (target - init)`` with ``w = min(1, (i + 1) dt / start_ramp)``.
     """
     init = jnp.asarray(kinematics.initial_posture(config), jnp.float32)
     sp = posture_steps(chromosome.length, config)
@@ -119,6 +121,9 @@ def joint_targets(chromosome: Chromosome, step, config: Config = DEFAULT):
         target = prev + frac * (cur - prev)
     else:
         target = cur
+    ramp = config.control.start_ramp / config.control.timestep  # walking steps of the blend-in (static)
+    if ramp > 0:
+        target = init + jnp.clip((jnp.maximum(walk, 0) + 1) / ramp, 0.0, 1.0) * (target - init)
     target = jnp.where(walk < 0, init, target)
     return clip_postures(target, config)
 

@@ -57,6 +57,28 @@ def test_cycle_timing_gives_every_length_the_same_period(short_config):
     assert int(genome.posture_steps(jnp.asarray(3), short_config)) == short_config.steps_per_posture
 
 
+def test_start_ramp_blends_the_walk_in_from_the_initial_posture(short_config):
+    """control.start_ramp: the targets stand at the initial posture while settling, move
+    init + w (target - init) with w = (i + 1) dt / start_ramp at walking step i, and are the unramped
+    targets once the ramp is over; 0 (the default) is the schedule as it was."""
+    g = mh.tripod_gait(short_config)
+    ramp_s = 0.1
+    cfg = override(short_config, {"control.start_ramp": ramp_s})
+    plain = np.asarray(genome.control_schedule(g, short_config))
+    ramped = np.asarray(genome.control_schedule(g, cfg))
+    init = mh.kinematics.initial_posture(short_config)
+    settle, dt = short_config.settle_steps, short_config.control.timestep
+    n = round(ramp_s / dt)
+    np.testing.assert_array_equal(ramped[:settle], plain[:settle])
+    for i in (0, 3, n - 2):
+        w = (i + 1) / n
+        np.testing.assert_allclose(ramped[settle + i], init + w * (plain[settle + i] - init), atol=1e-6)
+    np.testing.assert_allclose(ramped[settle + n - 1:], plain[settle + n - 1:], atol=1e-6)
+    assert np.abs(ramped[settle] - plain[settle]).max() > 1e-3  # the blend did something
+    with pytest.raises(mh.ConfigError, match="control.start_ramp"):
+        override(short_config, {"control.start_ramp": -0.1})
+
+
 @pytest.mark.parametrize("terrain", ["flat", "rough"])
 def test_mjx_matches_native_and_other_seeds_reuse_the_program(terrain, parity_config):
     """Same model, same controls, converged solver: float32 MJX (window terrain) vs float64 native (all blocks).
