@@ -70,3 +70,36 @@ fall_rate_k7() {
 fall_rate_k7 h100 52h100 0 &
 fall_rate_k7 h200 52h200 1
 wait
+# When the gaits fall, and a start ramp (fifty-second session; docs/data/cpu-start-ramp/, docs/design.md, "The falls
+# come early in the walk, and a start ramp"): copies whose config.json names the JAX implementation
+R=docs/data/cpu-start-ramp
+mkdir -p /tmp/onset/h100study && rm -rf /tmp/onset/h100study/default && cp -r docs/data/gpu-study-h100/default /tmp/onset/h100study/
+sed -i 's/"mjx_impl": "warp"/"mjx_impl": "jax"/' /tmp/onset/h100study/default/config.json
+MJX_HEXAPOD_PIN_XLA=0 python $R/onset.py /tmp/onset/h100study/default 64 $R/onset_h100study.json > $R/onset_h100study.log
+for r in 0.4 0.8; do
+  MJX_HEXAPOD_PIN_XLA=0 python $R/onset.py /tmp/onset/h100study/default 64 $R/onset_h100study_ramp$r.json \
+    "{\"control.start_ramp\": $r}" > $R/onset_h100study_ramp$r.log
+done
+MJX_HEXAPOD_PIN_XLA=0 python $R/onset.py /tmp/posthoc52h100/run 64 $R/onset_h100run.json > $R/onset_h100run.log
+MJX_HEXAPOD_PIN_XLA=0 python benchmarks/fall_rate.py /tmp/onset/h100study/default --starts 64 --terrains 2 \
+  --physics '{"control.start_ramp": 0.8}' --json $R/fall_rate64_study_ramp0.8.json > $R/fall_rate64_study_ramp0.8.log
+for c in h100 h200; do
+  MJX_HEXAPOD_PIN_XLA=0 python benchmarks/fall_rate.py /tmp/posthoc52$c/run --starts 64 --terrains 2 \
+    --physics '{"control.start_ramp": 0.8}' --json $R/fall_rate64_${c}_ramp0.8.json > $R/fall_rate64_${c}_ramp0.8.log
+done
+# the quick study searched with the ramp, and its fall rates
+MJX_HEXAPOD_PIN_XLA=0 python experiments/study.py --preset quick --seeds 8 --conditions default --no-progress \
+  --control.start_ramp 0.8 --out /tmp/q52/ramp0.8
+for k in "" "--key 7"; do
+  MJX_HEXAPOD_PIN_XLA=0 python benchmarks/fall_rate.py /tmp/q52/ramp0.8/default --starts 64 --terrains 2 $k \
+    --json $R/quick-ramp0.8/fall_rate64${k:+_k7}.json > $R/quick-ramp0.8/fall_rate64${k:+_k7}.log
+done
+# the paper-sized run searched with the ramp (one H200, docs/data/warp/h200-start-ramp/README.md)
+D=docs/data/warp/h200-start-ramp
+mkdir -p /tmp/posthoc52r && rm -rf /tmp/posthoc52r/run && cp -r $D/run /tmp/posthoc52r/run
+sed -i 's/"mjx_impl": "warp"/"mjx_impl": "jax"/' /tmp/posthoc52r/run/config.json
+for k in "" "--key 7"; do
+  MJX_HEXAPOD_PIN_XLA=0 python benchmarks/fall_rate.py /tmp/posthoc52r/run --starts 64 --terrains 2 $k \
+    --json $D/fall_rate64${k:+_k7}.json > $D/fall_rate64${k:+_k7}.log
+done
+MJX_HEXAPOD_PIN_XLA=0 python $R/onset.py /tmp/posthoc52r/run 64 $R/onset_h200ramp_run.json > $R/onset_h200ramp_run.log
