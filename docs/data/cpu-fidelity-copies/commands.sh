@@ -103,3 +103,6 @@ for k in "" "--key 7"; do
     --json $D/fall_rate64${k:+_k7}.json > $D/fall_rate64${k:+_k7}.log
 done
 MJX_HEXAPOD_PIN_XLA=0 python $R/onset.py /tmp/posthoc52r/run 64 $R/onset_h200ramp_run.json > $R/onset_h200ramp_run.log
+MJX_HEXAPOD_PIN_XLA=0 python experiments/video.py /tmp/posthoc52r/run --every --out /tmp/vid52r-every > $D/videos_every.log 2>&1
+cp /tmp/vid52r-every/videos.json $D/videos_every.json
+MJX_HEXAPOD_PIN_XLA=0 python benchmarks/transfer_keep.py /tmp/posthoc52r/run > $D/transfer_keep.log 2>&1
