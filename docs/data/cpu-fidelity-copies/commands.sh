@@ -106,3 +106,8 @@ MJX_HEXAPOD_PIN_XLA=0 python $R/onset.py /tmp/posthoc52r/run 64 $R/onset_h200ram
 MJX_HEXAPOD_PIN_XLA=0 python experiments/video.py /tmp/posthoc52r/run --every --out /tmp/vid52r-every > $D/videos_every.log 2>&1
 cp /tmp/vid52r-every/videos.json $D/videos_every.json
 MJX_HEXAPOD_PIN_XLA=0 python benchmarks/transfer_keep.py /tmp/posthoc52r/run > $D/transfer_keep.log 2>&1
+# the same onset lists on the older 20-seed studies (their config.json already names the JAX implementation)
+for c in iter4_torque1.0 default; do
+  mkdir -p /tmp/onset/full && rm -rf /tmp/onset/full/$c && cp -r docs/data/gpu-study-full/$c /tmp/onset/full/
+  MJX_HEXAPOD_PIN_XLA=0 python $R/onset.py /tmp/onset/full/$c 64 $R/onset_full_$c.json > $R/onset_full_$c.log
+done
