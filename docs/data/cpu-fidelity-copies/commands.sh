@@ -111,3 +111,13 @@ for c in iter4_torque1.0 default; do
   mkdir -p /tmp/onset/full && rm -rf /tmp/onset/full/$c && cp -r docs/data/gpu-study-full/$c /tmp/onset/full/
   MJX_HEXAPOD_PIN_XLA=0 python $R/onset.py /tmp/onset/full/$c 64 $R/onset_full_$c.json > $R/onset_full_$c.log
 done
+# the quick study on terrain 1 without and with the ramp, side by side, and their fall rates
+for r in today ramp0.8; do
+  x=""; [ $r = ramp0.8 ] && x="--control.start_ramp 0.8"
+  MJX_HEXAPOD_PIN_XLA=0 python experiments/study.py --preset quick --seeds 8 --conditions default --no-progress \
+    --experiment.terrain_seed 1 $x --out /tmp/q52t1/$r
+  for k in "" "--key 7"; do
+    MJX_HEXAPOD_PIN_XLA=0 python benchmarks/fall_rate.py /tmp/q52t1/$r/default --starts 64 --terrains 2 $k \
+      --json $R/quick-terrain1-$r/fall_rate64${k:+_k7}.json > $R/quick-terrain1-$r/fall_rate64${k:+_k7}.log
+  done
+done
