@@ -112,6 +112,13 @@ def score(run_dir: Path, starts: int, terrains: int, key: int = KEY, backend: st
     return out
 
 
+def fall_onsets(up, onset_deg: float = 30.0):
+    """The onset frame of each fallen rollout: the first frame whose torso up vector ``up [falls, frames, 3]``
+    tilts more than ``onset_deg`` from upright (a fallen rollout is inverted somewhere, so tilted there or
+    before)."""
+    return np.argmax(up[..., 2] < np.cos(np.radians(onset_deg)), -1)
+
+
 def fall_axes(body_quat, fallen, frame: float, onset_deg: float = 30.0) -> dict:
     """How fallen rollouts went over. ``body_quat [..., frames, 4]`` (w, x, y, z) of the walk's recorded
     frames, ``fallen [...]``, ``frame`` seconds between frames. For each fallen rollout, at the first frame
@@ -127,10 +134,9 @@ def fall_axes(body_quat, fallen, frame: float, onset_deg: float = 30.0) -> dict:
     if not len(q):
         return out
     forward, up = (np.asarray(a, float) for a in torso_axes(q))  # the fitness's own axes
-    tilted = up[..., 2] < np.cos(np.radians(onset_deg))
     inverted = up[..., 2] < 0.0
     i = np.arange(len(q))
-    onset = np.argmax(tilted, -1)  # a fallen rollout is inverted somewhere, so tilted there or before
+    onset = fall_onsets(up, onset_deg)
     hx, hy = (forward[i, onset] / np.linalg.norm(forward[i, onset], axis=-1, keepdims=True)).T  # heading
     ux, uy = up[i, onset, 0], up[i, onset, 1]
     fore, lateral = hx * ux + hy * uy, hx * uy - hy * ux

@@ -330,10 +330,8 @@ def _mjx_rollout_one(mx, ground: Ground, chromosome: Chromosome, qpos0, config: 
 
     zero = jnp.float32(0.0)
     carry = (data, zero, jnp.float32(-jnp.inf), zero, jnp.bool_(False))
-    # the JAX implementation: each scan's carry batched from its start (Warp's shared contact buffer must stay
-    # unbatched)
-    batched = (lambda c: batched_from_start(c, qpos0)) if ground.data0 is None else (lambda c: c)
-    carry = batched(carry)
+    if ground.data0 is None:  # the JAX implementation (Warp's shared contact buffer must stay unbatched): the
+        carry = batched_from_start(carry, qpos0)  # outer scan's carry batched from its start, so the inner's too
     # The settling runs as whole segments of ``rec`` steps where it can (``settle`` a multiple of
     # ``rec``, as in every preset), in the same scan as the walk: the program then holds one copy of
     # ``mjx.step``, not two (a scan for the settling and another for the walk trace it twice: twice
@@ -346,7 +344,7 @@ def _mjx_rollout_one(mx, ground: Ground, chromosome: Chromosome, qpos0, config: 
     first_step = lead + jnp.arange(rec)
 
     def segment(carry, j):
-        carry, _ = jax.lax.scan(physics_step, batched(carry), first_step + j * rec)
+        carry, _ = jax.lax.scan(physics_step, carry, first_step + j * rec)
         return carry, frame(carry[0])
 
     settling = settle // rec  # segments before the walk's first frame (frame 0 ends the last of them)
