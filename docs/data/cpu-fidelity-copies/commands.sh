@@ -121,3 +121,8 @@ for r in today ramp0.8; do
       --json $R/quick-terrain1-$r/fall_rate64${k:+_k7}.json > $R/quick-terrain1-$r/fall_rate64${k:+_k7}.log
   done
 done
+# the study's gaits under a second key, without and with the ramp (review, fifty-second session)
+MJX_HEXAPOD_PIN_XLA=0 python benchmarks/fall_rate.py /tmp/onset/h100study/default --starts 64 --terrains 2 --key 7 \
+  --json $R/fall_rate64_study_k7.json > $R/fall_rate64_study_k7.log
+MJX_HEXAPOD_PIN_XLA=0 python benchmarks/fall_rate.py /tmp/onset/h100study/default --starts 64 --terrains 2 --key 7 \
+  --physics '{"control.start_ramp": 0.8}' --json $R/fall_rate64_study_ramp0.8_k7.json > $R/fall_rate64_study_ramp0.8_k7.log
