@@ -126,3 +126,23 @@ MJX_HEXAPOD_PIN_XLA=0 python benchmarks/fall_rate.py /tmp/onset/h100study/defaul
   --json $R/fall_rate64_study_k7.json > $R/fall_rate64_study_k7.log
 MJX_HEXAPOD_PIN_XLA=0 python benchmarks/fall_rate.py /tmp/onset/h100study/default --starts 64 --terrains 2 --key 7 \
   --physics '{"control.start_ramp": 0.8}' --json $R/fall_rate64_study_ramp0.8_k7.json > $R/fall_rate64_study_ramp0.8_k7.log
+# Three paper-sized runs on one H200 (fifty-third session; docs/data/warp/h200-three-runs/README.md): fall rates
+# under two keys (the -10 run scored with failures at -2), paired against the same machine's defaults run, and onsets
+D=docs/data/warp/h200-three-runs
+for r in defaults ramp0.8 worst10; do
+  mkdir -p /tmp/posthoc53/$r && rm -rf /tmp/posthoc53/$r/run && cp -r $D/$r/run /tmp/posthoc53/$r/run
+  sed -i 's/"mjx_impl": "warp"/"mjx_impl": "jax"/' /tmp/posthoc53/$r/run/config.json
+done
+for k in "" "--key 7"; do
+  for r in defaults ramp0.8 worst10; do
+    x=(); [ $r = worst10 ] && x=(--physics '{"fitness.worst": -2.0}')
+    MJX_HEXAPOD_PIN_XLA=0 python benchmarks/fall_rate.py /tmp/posthoc53/$r/run --starts 64 --terrains 2 $k "${x[@]}" \
+      --json $D/$r/fall_rate64${k:+_k7}.json > $D/$r/fall_rate64${k:+_k7}.log 2>&1
+  done
+done
+for k in "" _k7; do for r in ramp0.8 worst10; do
+  python benchmarks/fall_rate.py $D/defaults/fall_rate64$k.json $D/$r/fall_rate64$k.json > $D/$r/against_defaults$k.log 2>&1
+done; done
+for r in defaults ramp0.8 worst10; do
+  MJX_HEXAPOD_PIN_XLA=0 python docs/data/cpu-start-ramp/onset.py /tmp/posthoc53/$r/run 64 $D/$r/onset.json > $D/$r/onset.log 2>&1
+done
