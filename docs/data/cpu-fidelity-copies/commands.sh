@@ -146,3 +146,8 @@ done; done
 for r in defaults ramp0.8 worst10; do
   MJX_HEXAPOD_PIN_XLA=0 python docs/data/cpu-start-ramp/onset.py /tmp/posthoc53/$r/run 64 $D/$r/onset.json > $D/$r/onset.log 2>&1
 done
+for r in defaults ramp0.8 worst10; do
+  MJX_HEXAPOD_PIN_XLA=0 python experiments/video.py /tmp/posthoc53/$r/run --every --out /tmp/vid53-$r > $D/$r/videos_every.log 2>&1
+  cp /tmp/vid53-$r/videos.json $D/$r/videos_every.json
+  MJX_HEXAPOD_PIN_XLA=0 python benchmarks/transfer_keep.py /tmp/posthoc53/$r/run > $D/$r/transfer_keep.log 2>&1
+done
