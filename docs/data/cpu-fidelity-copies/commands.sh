@@ -151,3 +151,20 @@ for r in defaults ramp0.8 worst10; do
   cp /tmp/vid53-$r/videos.json $D/$r/videos_every.json
   MJX_HEXAPOD_PIN_XLA=0 python benchmarks/transfer_keep.py /tmp/posthoc53/$r/run > $D/$r/transfer_keep.log 2>&1
 done
+# the quick study on terrain 2 without and with the ramp (fifty-third session), side by side, one core each. The first
+# try of the run without the ramp ran on both cores with MJX_HEXAPOD_PIN_XLA=0 and hung in its MJX look (the
+# other-backend check, _xla_guard.py's item 2); it was stopped after its 40 + 40 generations and finished by a resume
+# from its last checkpoint on one core (resume.log). The ramp run ran from the start on one core.
+R=docs/data/cpu-start-ramp
+MJX_HEXAPOD_PIN_XLA=0 python experiments/study.py --preset quick --seeds 8 --conditions default --no-progress \
+  --experiment.terrain_seed 2 --out /tmp/q53t2/today     # hung in its final evaluation; stopped, then:
+MJX_HEXAPOD_PIN_XLA=0 taskset -c 0 python experiments/transfer.py --resume /tmp/q53t2/today/default --no-progress &
+MJX_HEXAPOD_PIN_XLA=0 taskset -c 1 python experiments/study.py --preset quick --seeds 8 --conditions default --no-progress \
+  --experiment.terrain_seed 2 --control.start_ramp 0.8 --out /tmp/q53t2/ramp0.8 &
+wait
+for r in today ramp0.8; do
+  for k in "" "--key 7"; do
+    MJX_HEXAPOD_PIN_XLA=0 taskset -c 0 python benchmarks/fall_rate.py /tmp/q53t2/$r/default --starts 64 --terrains 2 $k \
+      --json $R/quick-terrain2-$r/fall_rate64${k:+_k7}.json > $R/quick-terrain2-$r/fall_rate64${k:+_k7}.log
+  done
+done
