@@ -112,8 +112,9 @@ def joint_targets(chromosome: Chromosome, step, config: Config = DEFAULT):
     init = jnp.asarray(kinematics.initial_posture(config), jnp.float32)
     sp = posture_steps(chromosome.length, config)
     walk = step - config.settle_steps
-    seg = jnp.maximum(walk, 0) // sp
-    frac = (jnp.maximum(walk, 0) % sp + 1) / sp
+    walked = jnp.maximum(walk, 0)  # walking steps before this one (0 while settling)
+    seg = walked // sp
+    frac = (walked % sp + 1) / sp
     n = chromosome.length
     cur = chromosome.postures[seg % n]
     prev = jnp.where(seg == 0, init, chromosome.postures[(seg - 1) % n])
@@ -123,7 +124,7 @@ def joint_targets(chromosome: Chromosome, step, config: Config = DEFAULT):
         target = cur
     ramp = config.control.start_ramp / config.control.timestep  # walking steps of the blend-in (static)
     if ramp > 0:
-        target = init + jnp.clip((jnp.maximum(walk, 0) + 1) / ramp, 0.0, 1.0) * (target - init)
+        target = init + jnp.clip((walked + 1) / ramp, 0.0, 1.0) * (target - init)
     target = jnp.where(walk < 0, init, target)
     return clip_postures(target, config)
 
