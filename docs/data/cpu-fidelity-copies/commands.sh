@@ -59,22 +59,41 @@ for r in n0 n1; do
   cp /tmp/q48/$r-best/videos.json docs/data/cpu-fidelity-copies/${r}_videos_best.json
 done
 fresh_run_looks h100 51  # one H100, fifty-first session
-# Both fresh runs' fall rates under a second key (fifty-second session), one core each
-fall_rate_k7() {
-  local card=$1 tag=$2 cpu=$3 D=docs/data/warp/$1-whole-runs/defaults
-  mkdir -p /tmp/posthoc$tag && rm -rf /tmp/posthoc$tag/run && cp -r $D/run /tmp/posthoc$tag/run
-  sed -i 's/"mjx_impl": "warp"/"mjx_impl": "jax"/' /tmp/posthoc$tag/run/config.json
-  MJX_HEXAPOD_PIN_XLA=0 taskset -c $cpu python benchmarks/fall_rate.py /tmp/posthoc$tag/run --starts 64 --terrains 2 --key 7 \
-    --json $D/fall_rate64_k7.json > $D/fall_rate64_k7.log 2>&1
+# Helpers for the sections below (fifty-second session on):
+# jax_copy SRC DST: a copy of a run folder whose config.json names MJX's JAX implementation (the other backend on
+# this CPU; a config that names it already is left as it is)
+jax_copy() {
+  mkdir -p "$(dirname "$2")" && rm -rf "$2" && cp -r "$1" "$2"
+  sed -i 's/"mjx_impl": "warp"/"mjx_impl": "jax"/' "$2/config.json"
 }
-fall_rate_k7 h100 52h100 0 &
-fall_rate_k7 h200 52h200 1
+# fall_rates RUN OUT [ARGS...]: benchmarks/fall_rate.py RUN --starts 64 --terrains 2 ARGS under the default key and
+# --key 7, into OUT.{json,log} and OUT_k7.{json,log}; CPU=N runs it on core N alone
+fall_rates() {
+  local run=$1 out=$2 k; shift 2
+  for k in "" "--key 7"; do
+    MJX_HEXAPOD_PIN_XLA=0 ${CPU:+taskset -c $CPU} python benchmarks/fall_rate.py "$run" --starts 64 --terrains 2 $k "$@" \
+      --json "$out${k:+_k7}.json" > "$out${k:+_k7}.log" 2>&1
+  done
+}
+# video_keep RUN D TAG: every best gait's video (natively; the MP4 files, under /tmp/vidTAG-every, are not kept) into
+# D/videos_every.{json,log}, and the transfer's keep on flat ground into D/transfer_keep.log
+video_keep() {
+  MJX_HEXAPOD_PIN_XLA=0 python experiments/video.py "$1" --every --out /tmp/vid$3-every > "$2/videos_every.log" 2>&1
+  cp /tmp/vid$3-every/videos.json "$2/videos_every.json"
+  MJX_HEXAPOD_PIN_XLA=0 python benchmarks/transfer_keep.py "$1" > "$2/transfer_keep.log" 2>&1
+}
+# Both fresh runs' fall rates under a second key (fifty-second session), one core each
+for c in "h100 0" "h200 1"; do
+  set -- $c; D=docs/data/warp/$1-whole-runs/defaults
+  jax_copy $D/run /tmp/posthoc52$1/run
+  MJX_HEXAPOD_PIN_XLA=0 taskset -c $2 python benchmarks/fall_rate.py /tmp/posthoc52$1/run --starts 64 --terrains 2 --key 7 \
+    --json $D/fall_rate64_k7.json > $D/fall_rate64_k7.log 2>&1 &
+done
 wait
 # When the gaits fall, and a start ramp (fifty-second session; docs/data/cpu-start-ramp/, docs/design.md, "The falls
-# come early in the walk, and a start ramp"): copies whose config.json names the JAX implementation
+# come early in the walk, and a start ramp")
 R=docs/data/cpu-start-ramp
-mkdir -p /tmp/onset/h100study && rm -rf /tmp/onset/h100study/default && cp -r docs/data/gpu-study-h100/default /tmp/onset/h100study/
-sed -i 's/"mjx_impl": "warp"/"mjx_impl": "jax"/' /tmp/onset/h100study/default/config.json
+jax_copy docs/data/gpu-study-h100/default /tmp/onset/h100study/default
 MJX_HEXAPOD_PIN_XLA=0 python $R/onset.py /tmp/onset/h100study/default 64 $R/onset_h100study.json > $R/onset_h100study.log
 for r in 0.4 0.8; do
   MJX_HEXAPOD_PIN_XLA=0 python $R/onset.py /tmp/onset/h100study/default 64 $R/onset_h100study_ramp$r.json \
@@ -90,25 +109,16 @@ done
 # the quick study searched with the ramp, and its fall rates
 MJX_HEXAPOD_PIN_XLA=0 python experiments/study.py --preset quick --seeds 8 --conditions default --no-progress \
   --control.start_ramp 0.8 --out /tmp/q52/ramp0.8
-for k in "" "--key 7"; do
-  MJX_HEXAPOD_PIN_XLA=0 python benchmarks/fall_rate.py /tmp/q52/ramp0.8/default --starts 64 --terrains 2 $k \
-    --json $R/quick-ramp0.8/fall_rate64${k:+_k7}.json > $R/quick-ramp0.8/fall_rate64${k:+_k7}.log
-done
+fall_rates /tmp/q52/ramp0.8/default $R/quick-ramp0.8/fall_rate64
 # the paper-sized run searched with the ramp (one H200, docs/data/warp/h200-start-ramp/README.md)
 D=docs/data/warp/h200-start-ramp
-mkdir -p /tmp/posthoc52r && rm -rf /tmp/posthoc52r/run && cp -r $D/run /tmp/posthoc52r/run
-sed -i 's/"mjx_impl": "warp"/"mjx_impl": "jax"/' /tmp/posthoc52r/run/config.json
-for k in "" "--key 7"; do
-  MJX_HEXAPOD_PIN_XLA=0 python benchmarks/fall_rate.py /tmp/posthoc52r/run --starts 64 --terrains 2 $k \
-    --json $D/fall_rate64${k:+_k7}.json > $D/fall_rate64${k:+_k7}.log
-done
+jax_copy $D/run /tmp/posthoc52r/run
+fall_rates /tmp/posthoc52r/run $D/fall_rate64
 MJX_HEXAPOD_PIN_XLA=0 python $R/onset.py /tmp/posthoc52r/run 64 $R/onset_h200ramp_run.json > $R/onset_h200ramp_run.log
-MJX_HEXAPOD_PIN_XLA=0 python experiments/video.py /tmp/posthoc52r/run --every --out /tmp/vid52r-every > $D/videos_every.log 2>&1
-cp /tmp/vid52r-every/videos.json $D/videos_every.json
-MJX_HEXAPOD_PIN_XLA=0 python benchmarks/transfer_keep.py /tmp/posthoc52r/run > $D/transfer_keep.log 2>&1
+video_keep /tmp/posthoc52r/run $D 52r
 # the same onset lists on the older 20-seed studies (their config.json already names the JAX implementation)
 for c in iter4_torque1.0 default; do
-  mkdir -p /tmp/onset/full && rm -rf /tmp/onset/full/$c && cp -r docs/data/gpu-study-full/$c /tmp/onset/full/
+  jax_copy docs/data/gpu-study-full/$c /tmp/onset/full/$c
   MJX_HEXAPOD_PIN_XLA=0 python $R/onset.py /tmp/onset/full/$c 64 $R/onset_full_$c.json > $R/onset_full_$c.log
 done
 # the quick study on terrain 1 without and with the ramp, side by side, and their fall rates
@@ -116,10 +126,7 @@ for r in today ramp0.8; do
   x=""; [ $r = ramp0.8 ] && x="--control.start_ramp 0.8"
   MJX_HEXAPOD_PIN_XLA=0 python experiments/study.py --preset quick --seeds 8 --conditions default --no-progress \
     --experiment.terrain_seed 1 $x --out /tmp/q52t1/$r
-  for k in "" "--key 7"; do
-    MJX_HEXAPOD_PIN_XLA=0 python benchmarks/fall_rate.py /tmp/q52t1/$r/default --starts 64 --terrains 2 $k \
-      --json $R/quick-terrain1-$r/fall_rate64${k:+_k7}.json > $R/quick-terrain1-$r/fall_rate64${k:+_k7}.log
-  done
+  fall_rates /tmp/q52t1/$r/default $R/quick-terrain1-$r/fall_rate64
 done
 # the study's gaits under a second key, without and with the ramp (review, fifty-second session)
 MJX_HEXAPOD_PIN_XLA=0 python benchmarks/fall_rate.py /tmp/onset/h100study/default --starts 64 --terrains 2 --key 7 \
@@ -127,44 +134,33 @@ MJX_HEXAPOD_PIN_XLA=0 python benchmarks/fall_rate.py /tmp/onset/h100study/defaul
 MJX_HEXAPOD_PIN_XLA=0 python benchmarks/fall_rate.py /tmp/onset/h100study/default --starts 64 --terrains 2 --key 7 \
   --physics '{"control.start_ramp": 0.8}' --json $R/fall_rate64_study_ramp0.8_k7.json > $R/fall_rate64_study_ramp0.8_k7.log
 # Three paper-sized runs on one H200 (fifty-third session; docs/data/warp/h200-three-runs/README.md): fall rates
-# under two keys (the -10 run scored with failures at -2), paired against the same machine's defaults run, and onsets
+# under two keys (the -10 run scored with failures at -2), paired against the same machine's defaults run, onsets,
+# videos and the transfer's keep
 D=docs/data/warp/h200-three-runs
 for r in defaults ramp0.8 worst10; do
-  mkdir -p /tmp/posthoc53/$r && rm -rf /tmp/posthoc53/$r/run && cp -r $D/$r/run /tmp/posthoc53/$r/run
-  sed -i 's/"mjx_impl": "warp"/"mjx_impl": "jax"/' /tmp/posthoc53/$r/run/config.json
-done
-for k in "" "--key 7"; do
-  for r in defaults ramp0.8 worst10; do
-    x=(); [ $r = worst10 ] && x=(--physics '{"fitness.worst": -2.0}')
-    MJX_HEXAPOD_PIN_XLA=0 python benchmarks/fall_rate.py /tmp/posthoc53/$r/run --starts 64 --terrains 2 $k "${x[@]}" \
-      --json $D/$r/fall_rate64${k:+_k7}.json > $D/$r/fall_rate64${k:+_k7}.log 2>&1
-  done
+  jax_copy $D/$r/run /tmp/posthoc53/$r/run
+  x=(); [ $r = worst10 ] && x=(--physics '{"fitness.worst": -2.0}')
+  fall_rates /tmp/posthoc53/$r/run $D/$r/fall_rate64 "${x[@]}"
 done
 for k in "" _k7; do for r in ramp0.8 worst10; do
   python benchmarks/fall_rate.py $D/defaults/fall_rate64$k.json $D/$r/fall_rate64$k.json > $D/$r/against_defaults$k.log 2>&1
 done; done
 for r in defaults ramp0.8 worst10; do
   MJX_HEXAPOD_PIN_XLA=0 python docs/data/cpu-start-ramp/onset.py /tmp/posthoc53/$r/run 64 $D/$r/onset.json > $D/$r/onset.log 2>&1
-done
-for r in defaults ramp0.8 worst10; do
-  MJX_HEXAPOD_PIN_XLA=0 python experiments/video.py /tmp/posthoc53/$r/run --every --out /tmp/vid53-$r > $D/$r/videos_every.log 2>&1
-  cp /tmp/vid53-$r/videos.json $D/$r/videos_every.json
-  MJX_HEXAPOD_PIN_XLA=0 python benchmarks/transfer_keep.py /tmp/posthoc53/$r/run > $D/$r/transfer_keep.log 2>&1
+  video_keep /tmp/posthoc53/$r/run $D/$r 53-$r
 done
 # the quick study on terrain 2 without and with the ramp (fifty-third session), side by side, one core each. The first
 # try of the run without the ramp ran on both cores with MJX_HEXAPOD_PIN_XLA=0 and hung in its MJX look (the
 # other-backend check, _xla_guard.py's item 2); it was stopped after its 40 + 40 generations and finished by a resume
-# from its last checkpoint on one core (resume.log). The ramp run ran from the start on one core.
+# from its last checkpoint on one core (resume.log). The ramp run ran from the start on one core. Each run's fall
+# rates followed it on its core.
 R=docs/data/cpu-start-ramp
 MJX_HEXAPOD_PIN_XLA=0 python experiments/study.py --preset quick --seeds 8 --conditions default --no-progress \
   --experiment.terrain_seed 2 --out /tmp/q53t2/today     # hung in its final evaluation; stopped, then:
-MJX_HEXAPOD_PIN_XLA=0 taskset -c 0 python experiments/transfer.py --resume /tmp/q53t2/today/default --no-progress &
-MJX_HEXAPOD_PIN_XLA=0 taskset -c 1 python experiments/study.py --preset quick --seeds 8 --conditions default --no-progress \
-  --experiment.terrain_seed 2 --control.start_ramp 0.8 --out /tmp/q53t2/ramp0.8 &
+( MJX_HEXAPOD_PIN_XLA=0 taskset -c 0 python experiments/transfer.py --resume /tmp/q53t2/today/default --no-progress \
+    > $R/quick-terrain2-today/resume.log 2>&1
+  CPU=0 fall_rates /tmp/q53t2/today/default $R/quick-terrain2-today/fall_rate64 ) &
+( MJX_HEXAPOD_PIN_XLA=0 taskset -c 1 python experiments/study.py --preset quick --seeds 8 --conditions default --no-progress \
+    --experiment.terrain_seed 2 --control.start_ramp 0.8 --out /tmp/q53t2/ramp0.8
+  CPU=1 fall_rates /tmp/q53t2/ramp0.8/default $R/quick-terrain2-ramp0.8/fall_rate64 ) &
 wait
-for r in today ramp0.8; do
-  for k in "" "--key 7"; do
-    MJX_HEXAPOD_PIN_XLA=0 taskset -c 0 python benchmarks/fall_rate.py /tmp/q53t2/$r/default --starts 64 --terrains 2 $k \
-      --json $R/quick-terrain2-$r/fall_rate64${k:+_k7}.json > $R/quick-terrain2-$r/fall_rate64${k:+_k7}.log
-  done
-done
