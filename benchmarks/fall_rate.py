@@ -52,6 +52,7 @@ from mjx_hexapod.analysis import gaits_from_records
 from mjx_hexapod.config import DEFAULT, ConfigError, override
 from mjx_hexapod.evaluation import drop_stats, relative_drop
 from mjx_hexapod.fitness import CAUSES, torso_axes
+from mjx_hexapod.genome import posture_steps
 from mjx_hexapod.metrics import paired_test
 from mjx_hexapod.store import RunStore
 from mjx_hexapod.task import HexapodTask
@@ -109,6 +110,11 @@ def score(run_dir: Path, starts: int, terrains: int, key: int = KEY, backend: st
     out["near_falls"] = {name: near_falls(q, fails) for name, (_, fails, q) in looks.items()}
     out["how"] = {name: fall_axes(q, np.concatenate([p.fallen for p in pts], -1), frame)
                   for name, (pts, _, q) in looks.items()}
+    # both groups' gaits in the order of the ``falls`` rows' gait index: postures and cycle length, so that a
+    # fall's onset can be placed in its gait's cycle without simulating again
+    lengths = [int(n) for g in best for n in g["length"]]
+    out["gaits"] = {"postures": lengths, "cycle_s": [n * int(posture_steps(n, cfg)) * cfg.control.timestep
+                                                     for n in lengths], "walk_s": cfg.walk_steps * cfg.control.timestep}
     return out
 
 
@@ -126,8 +132,9 @@ def fall_axes(body_quat, fallen, frame: float, onset_deg: float = 30.0) -> dict:
     heading frame (heading = the torso's x axis projected on the ground, the walking direction) says
     ``backward`` (the nose rose: the top leans back), ``forward`` (nose down) or ``sideways`` (more roll
     than pitch). Returns the counts, the onset's time into the walk and the time from the onset to upside
-    down (``[min, quartiles, max]`` in seconds), and the median ``lean``: |lateral| / |fore-aft| component
-    of the up vector at the onset."""
+    down (``[min, quartiles, max]`` in seconds), the median ``lean``: |lateral| / |fore-aft| component
+    of the up vector at the onset, and ``falls``: per fallen rollout its index in ``fallen`` and its onset
+    (seconds)."""
     f = np.asarray(fallen, bool)
     q = np.asarray(body_quat)[f]  # [falls, frames, 4]
     out = {"fallen": int(f.sum()), "backward": 0, "forward": 0, "sideways": 0}
@@ -145,9 +152,23 @@ def fall_axes(body_quat, fallen, frame: float, onset_deg: float = 30.0) -> dict:
                sideways=int(side.sum()))
     quart = lambda v: np.percentile(v, [0, 25, 50, 75, 100]).round(3).tolist()
     out["onset_s"] = quart(onset * frame)
+    # every fall: its index in ``fallen`` (gait, rollout) and its onset, seconds into the walk
+    out["falls"] = [[*map(int, ix), round(float(t), 6)] for ix, t in zip(np.argwhere(f), onset * frame)]
     out["to_inverted_s"] = quart((np.argmax(inverted, -1) - onset) * frame)
     out["lean"] = float(np.median(np.abs(lateral) / np.maximum(np.abs(fore), 1e-9)))
     return out
+
+
+def fall_cycles(how: dict, cycle_s) -> dict:
+    """When the falls of one look began, from its ``fall_axes`` record (``how``, with its ``falls`` rows) and
+    each gait's cycle length (``cycle_s``, seconds, by gait index): how many began in the walk's first second
+    and in their gait's first cycle, and the count by cycle index (0 = the first cycle)."""
+    rows = how.get("falls", [])  # [gait, (rollout,) onset]
+    gait = np.array([r[0] for r in rows], int)
+    onset = np.array([r[-1] for r in rows], float)
+    index = np.floor(onset / np.asarray(cycle_s, float)[gait] + 1e-9).astype(int)
+    return {"falls": len(rows), "first_second": int((onset < 1.0).sum()), "first_cycle": int((index == 0).sum()),
+            "by_cycle": np.bincount(index).tolist() if len(rows) else []}
 
 
 NEAR_FALL_DEG = (40.0, 50.0, 60.0)
@@ -436,6 +457,11 @@ def _print_row(row: dict) -> None:
                   f"walk (median; {h['onset_s'][0]:.2f}-{h['onset_s'][4]:.2f}), upside down "
                   f"{h['to_inverted_s'][2]:.2f} s later (median; {h['to_inverted_s'][0]:.2f}-{h['to_inverted_s'][4]:.2f})",
                   flush=True)
+            if "falls" in h and "gaits" in row:  # files written before the per-fall rows lack them
+                c = fall_cycles(h, row["gaits"]["cycle_s"])
+                print(f"  both groups      {name:15s} when they fell: {c['first_second']} of {c['falls']} began in the "
+                      f"walk's first second, {c['first_cycle']} in their gait's first cycle; by cycle "
+                      f"{c['by_cycle']}", flush=True)
 
 
 if __name__ == "__main__":

@@ -13,7 +13,7 @@ from conftest import load_benchmark
 from mjx_hexapod import analysis, cli, evaluation, pipeline
 from mjx_hexapod import features as feat
 from mjx_hexapod.config import ConfigError, override
-from mjx_hexapod.genome import Chromosome
+from mjx_hexapod.genome import Chromosome, posture_steps
 from mjx_hexapod.store import RunStore
 from mjx_hexapod.task import HexapodTask
 
@@ -339,6 +339,15 @@ def test_fall_rate_benchmark_scores_every_run_alike(smoke_run, tmp_path):
     fresh = a["groups"]["target_transfer"]["fresh starts"]
     np.testing.assert_allclose(fresh["gait_means"], np.asarray(fit.total), atol=1e-4)
     assert fresh["failed"] == int(np.asarray(fit.failures).sum()) and fresh["rollouts"] == len(g["length"]) * e
+    # every fall's row names a fallen rollout of that gait; the gaits' postures and cycles come with them
+    gait_fallen = np.asarray(fit.fallen).sum(-1)
+    h = a["how"]["fresh starts"]
+    assert len(h.get("falls", [])) == h["fallen"] and h["fallen"] >= gait_fallen.sum()
+    for gait, rollout, onset in h.get("falls", []):
+        assert 0 <= onset <= a["gaits"]["walk_s"] and rollout < fresh["rollouts"] // len(g["length"])
+    n = a["gaits"]["postures"][: len(g["length"])]
+    assert n == [int(x) for x in g["length"]]
+    assert a["gaits"]["cycle_s"][0] == pytest.approx(n[0] * int(posture_steps(n[0], cfg)) * cfg.control.timestep)
     assert a["groups"]["target_transfer"]["unseen terrains"]["rollouts"] == len(g["length"])
     # --physics: the same gaits and starts, simulated with the config fields given
     soft = fr.score(out, 1, 0, physics={"robot.kp": 4.0})
@@ -375,6 +384,11 @@ def test_fall_axes_on_hand_made_tumbles():
     assert (h["fallen"], h["backward"], h["forward"], h["sideways"]) == (5, 2, 1, 2)
     # past 30 degrees: 179 (k - 5) / 10 > 30 first at k = 7; past 90 (upside down) first at k = 11
     assert h["onset_s"] == [0.35] * 5 and h["to_inverted_s"] == [0.2] * 5
+    # each fall by its index and onset; placed in cycles of 0.3 s (the first gait) and 0.5 s (the others)
+    assert h["falls"] == [[i, 0.35] for i in range(5)]
+    assert fr.fall_cycles(h, [0.3, 0.5, 0.5, 0.5, 0.5, 0.5]) == {"falls": 5, "first_second": 5, "first_cycle": 4,
+                                                                  "by_cycle": [4, 1]}
+    assert fr.fall_cycles({"fallen": 0}, [0.5])["by_cycle"] == []
     assert fr.fall_axes(quats[:1], np.array([False]), 0.05) == {"fallen": 0, "backward": 0, "forward": 0,
                                                                  "sideways": 0}
 

@@ -164,3 +164,11 @@ MJX_HEXAPOD_PIN_XLA=0 python experiments/study.py --preset quick --seeds 8 --con
     --experiment.terrain_seed 2 --control.start_ramp 0.8 --out /tmp/q53t2/ramp0.8
   CPU=1 fall_rates /tmp/q53t2/ramp0.8/default $R/quick-terrain2-ramp0.8/fall_rate64 ) &
 wait
+# fall_rate.py's per-fall rows (fifty-fourth session): the defaults run's fresh starts again, on one core; its `how`
+# lists each fall (gait, rollout, onset) as onset.py did, and `gaits` each gait's cycle
+jax_copy docs/data/warp/h200-three-runs/defaults/run /tmp/posthoc54/defaults/run
+MJX_HEXAPOD_PIN_XLA=0 taskset -c 1 python benchmarks/fall_rate.py /tmp/posthoc54/defaults/run --starts 64 --terrains 0 \
+  --json $R/fall-rows/defaults_fresh64.json > $R/fall-rows/defaults_fresh64.log 2>&1
+# the README's main job from a fresh clone at 9b6018f, timed (both cores; results bit for bit those of n0/)
+git clone -q . /tmp/quickclone && (cd /tmp/quickclone && /usr/bin/time -v python experiments/transfer.py --preset quick \
+  --out /tmp/quick-readme --no-progress)
