@@ -172,3 +172,13 @@ MJX_HEXAPOD_PIN_XLA=0 taskset -c 1 python benchmarks/fall_rate.py /tmp/posthoc54
 # the README's main job from a fresh clone at 9b6018f, timed (both cores; results bit for bit those of n0/)
 git clone -q . /tmp/quickclone && (cd /tmp/quickclone && /usr/bin/time -v python experiments/transfer.py --preset quick \
   --out /tmp/quick-readme --no-progress)
+# Two more defaults runs on one H200 (fifty-fourth session; docs/data/warp/h200-two-defaults/README.md): fall rates
+# under two keys, videos and the transfer's keep, one core a run, both runs side by side
+D=docs/data/warp/h200-two-defaults
+for c in "first 0" "warm 1"; do
+  set -- $c
+  ( jax_copy $D/$1/run /tmp/posthoc54/$1/run
+    CPU=$2 fall_rates /tmp/posthoc54/$1/run $D/$1/fall_rate64
+    taskset -c $2 bash -c "$(declare -f video_keep); video_keep /tmp/posthoc54/$1/run $D/$1 54-$1" ) &
+done
+wait
