@@ -624,3 +624,27 @@ def test_gaits_from_records_inverts_gait_record():
     np.testing.assert_array_equal(got.postures, np.concatenate([a.postures, b.postures]))
     np.testing.assert_array_equal(got.length, [3, 6, 4])
     assert got.postures.dtype == np.float32 and got.length.dtype == np.int32
+
+
+def test_lever_power_on_hand_made_rates():
+    """``benchmarks/lever_power.py``: with no lever the paired test errs in about 5% of trials or less; a lever
+    that takes every fall away from gaits that all fall is seen in every trial; a gait population without falls
+    gives no power; files whose gaits had different rollouts are refused."""
+    lp = load_benchmark("lever_power")
+    rates = np.array([0.0] * 6 + [0.004, 0.01, 0.02, 0.05])
+    null = lp.power(rates, 256, 10, 2, 1.0, trials=300)
+    assert null["wilcoxon"] <= 0.08 and 0.0 <= null["pooled"] <= 1.0
+    sure = lp.power(np.full(10, 0.05), 256, 10, 1, 0.0, trials=20)
+    assert sure["wilcoxon"] == 1.0 and sure["pooled"] == 1.0 and sure["lever_run_failed"] == 0.0
+    assert lp.power(np.zeros(10), 256, 10, 3, 0.5, trials=20)["wilcoxon"] == 0.0
+    lo, mid, hi = lp.run_spread(np.full(10, 0.01), 256, 10, trials=500)
+    assert lo <= mid <= hi and abs(mid - 25.6) <= 3
+
+    def row(failed, rollouts):
+        return {"groups": {"target_transfer": {"fresh starts": {"rollouts": rollouts * len(failed), "gaits": len(failed),
+                                                                 "gait_failed": failed, "failed": sum(failed)}}}}
+
+    r, n, totals = lp.gait_rates([row([1, 0], 256), row([2, 3], 256)])
+    assert n == 256 and totals == [1, 5] and np.allclose(r, np.array([1, 0, 2, 3]) / 256)
+    with pytest.raises(ValueError, match="different rollouts"):
+        lp.gait_rates([row([1, 0], 256), row([1], 128)])

@@ -182,3 +182,13 @@ for c in "first 0" "warm 1"; do
     taskset -c $2 bash -c "$(declare -f video_keep); video_keep /tmp/posthoc54/$1/run $D/$1 54-$1" ) &
 done
 wait
+# How many runs a lever needs (fifty-fourth session): the five defaults runs' fall rates as the gait population
+F=$(for d in h100-whole-runs/defaults h200-whole-runs/defaults h200-three-runs/defaults h200-two-defaults/first \
+  h200-two-defaults/warm; do echo docs/data/warp/$d/fall_rate64.json; done)
+O=docs/data/warp/lever-power; mkdir -p $O
+python benchmarks/lever_power.py $F --runs 1 2 3 5 8 20 --json $O/fresh_half.json > $O/fresh_half.log
+python benchmarks/lever_power.py ${F//fall_rate64.json/fall_rate64_k7.json} --runs 1 2 3 5 8 20 --json $O/fresh_half_k7.json \
+  > $O/fresh_half_k7.log
+python benchmarks/lever_power.py $F --runs 1 2 3 5 8 20 --factor 0.25 --json $O/fresh_quarter.json > $O/fresh_quarter.log
+python benchmarks/lever_power.py $F --look "unseen terrains" --runs 1 2 3 5 8 20 --json $O/unseen_half.json \
+  > $O/unseen_half.log
