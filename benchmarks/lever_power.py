@@ -41,7 +41,10 @@ def gait_rates(rows: list[dict], look: str = "fresh starts") -> tuple[np.ndarray
     rates, rollouts, totals = [], set(), []
     for row in rows:
         total = 0
-        for group in row["groups"].values():
+        for name, group in row["groups"].items():
+            if look not in group:
+                raise ValueError(f"{row.get('run', 'a run')}: no {look!r} look in group {name} "
+                                 f"(fall_rate.py --terrains 0 writes none for the unseen terrains)")
             s = group[look]
             n = s["rollouts"] // s["gaits"]
             rollouts.add(n)

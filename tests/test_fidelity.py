@@ -648,3 +648,5 @@ def test_lever_power_on_hand_made_rates():
     assert n == 256 and totals == [1, 5] and np.allclose(r, np.array([1, 0, 2, 3]) / 256)
     with pytest.raises(ValueError, match="different rollouts"):
         lp.gait_rates([row([1, 0], 256), row([1], 128)])
+    with pytest.raises(ValueError, match="no 'unseen terrains' look"):
+        lp.gait_rates([row([1, 0], 256)], "unseen terrains")
