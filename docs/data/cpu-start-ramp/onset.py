@@ -5,6 +5,10 @@ starts on the run's terrain) and native simulation as ``benchmarks/fall_rate.py 
 ``PHYSICS`` (JSON) changes config fields as its ``--physics`` does. From the repository's root:
 
     MJX_HEXAPOD_PIN_XLA=0 python docs/data/cpu-start-ramp/onset.py RUN STARTS OUT.json ['{"control.start_ramp": 0.8}']
+
+Kept for the lists made with it (fifty-second and fifty-third sessions). Since the fifty-fourth session
+``fall_rate.py --json`` records the same rows itself (``how[look]["falls"]``: gait, rollout, onset; ``gaits``:
+postures and cycle length), with no second simulation.
 """
 import json, sys
 from pathlib import Path
