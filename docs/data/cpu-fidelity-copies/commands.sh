@@ -192,3 +192,7 @@ python benchmarks/lever_power.py ${F//fall_rate64.json/fall_rate64_k7.json} --ru
 python benchmarks/lever_power.py $F --runs 1 2 3 5 8 20 --factor 0.25 --json $O/fresh_quarter.json > $O/fresh_quarter.log
 python benchmarks/lever_power.py $F --look "unseen terrains" --runs 1 2 3 5 8 20 --json $O/unseen_half.json \
   > $O/unseen_half.log
+# the same at the quick size: the three quick 8-seed defaults runs of the lever pairs (terrains 0, 1, 2)
+python benchmarks/lever_power.py docs/data/cpu-fall-averse/today-worst2/fall_rate64.json \
+  docs/data/cpu-start-ramp/quick-terrain1-today/fall_rate64.json docs/data/cpu-start-ramp/quick-terrain2-today/fall_rate64.json \
+  --runs 1 2 3 5 8 --json $O/quick_fresh_half.json > $O/quick_fresh_half.log
