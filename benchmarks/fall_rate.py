@@ -113,9 +113,14 @@ def score(run_dir: Path, starts: int, terrains: int, key: int = KEY, backend: st
     # both groups' gaits in the order of the ``falls`` rows' gait index: postures and cycle length, so that a
     # fall's onset can be placed in its gait's cycle without simulating again
     lengths = [int(n) for g in best for n in g["length"]]
-    out["gaits"] = {"postures": lengths, "cycle_s": [n * int(posture_steps(n, cfg)) * cfg.control.timestep
-                                                     for n in lengths], "walk_s": cfg.walk_steps * cfg.control.timestep}
+    out["gaits"] = {"postures": lengths, "cycle_s": cycle_seconds(lengths, cfg),
+                    "walk_s": cfg.walk_steps * cfg.control.timestep}
     return out
+
+
+def cycle_seconds(lengths, cfg) -> list[float]:
+    """Each gait's cycle (all its postures once), in seconds, from its number of postures."""
+    return [int(n) * int(posture_steps(int(n), cfg)) * cfg.control.timestep for n in lengths]
 
 
 def fall_onsets(up, onset_deg: float = 30.0):

@@ -70,7 +70,8 @@ def power(rates, rollouts: int, gaits: int, runs: int, factor: float, trials: in
     for _ in range(trials):
         a = rng.binomial(rollouts, rng.choice(rates, n))
         b = rng.binomial(rollouts, np.clip(factor * rng.choice(rates, n), 0.0, 1.0))
-        base_runs.append(a[:gaits].sum()), lever_runs.append(b[:gaits].sum())
+        base_runs.append(a[:gaits].sum())
+        lever_runs.append(b[:gaits].sum())
         hits["wilcoxon"] += paired_test(a / rollouts, b / rollouts)["p_value"] < alpha
         table = [[int(a.sum()), n * rollouts - int(a.sum())], [int(b.sum()), n * rollouts - int(b.sum())]]
         hits["pooled"] += fisher_exact(table)[1] < alpha

@@ -76,11 +76,12 @@ fall_rates() {
   done
 }
 # video_keep RUN D TAG: every best gait's video (natively; the MP4 files, under /tmp/vidTAG-every, are not kept) into
-# D/videos_every.{json,log}, and the transfer's keep on flat ground into D/transfer_keep.log
+# D/videos_every.{json,log}, and the transfer's keep on flat ground into D/transfer_keep.log; CPU=N as for fall_rates
 video_keep() {
-  MJX_HEXAPOD_PIN_XLA=0 python experiments/video.py "$1" --every --out /tmp/vid$3-every > "$2/videos_every.log" 2>&1
+  MJX_HEXAPOD_PIN_XLA=0 ${CPU:+taskset -c $CPU} python experiments/video.py "$1" --every --out /tmp/vid$3-every \
+    > "$2/videos_every.log" 2>&1
   cp /tmp/vid$3-every/videos.json "$2/videos_every.json"
-  MJX_HEXAPOD_PIN_XLA=0 python benchmarks/transfer_keep.py "$1" > "$2/transfer_keep.log" 2>&1
+  MJX_HEXAPOD_PIN_XLA=0 ${CPU:+taskset -c $CPU} python benchmarks/transfer_keep.py "$1" > "$2/transfer_keep.log" 2>&1
 }
 # Both fresh runs' fall rates under a second key (fifty-second session), one core each
 for c in "h100 0" "h200 1"; do
@@ -179,7 +180,7 @@ for c in "first 0" "warm 1"; do
   set -- $c
   ( jax_copy $D/$1/run /tmp/posthoc54/$1/run
     CPU=$2 fall_rates /tmp/posthoc54/$1/run $D/$1/fall_rate64
-    taskset -c $2 bash -c "$(declare -f video_keep); video_keep /tmp/posthoc54/$1/run $D/$1 54-$1" ) &
+    CPU=$2 video_keep /tmp/posthoc54/$1/run $D/$1 54-$1 ) &
 done
 wait
 # How many runs a lever needs (fifty-fourth session): the five defaults runs' fall rates as the gait population

@@ -15,8 +15,7 @@ from pathlib import Path
 sys.path.insert(0, "benchmarks")
 import mjx_hexapod  # noqa
 import jax, numpy as np
-from fall_rate import GROUPS, KEY, RunStore, override, gaits_from_records, HexapodTask, torso_axes, fall_onsets
-from mjx_hexapod.genome import posture_steps
+from fall_rate import GROUPS, KEY, RunStore, override, gaits_from_records, HexapodTask, torso_axes, fall_onsets, cycle_seconds
 
 run = Path(sys.argv[1]); starts = int(sys.argv[2]); out = sys.argv[3]
 physics = json.loads(sys.argv[4]) if len(sys.argv) > 4 else {}
@@ -33,10 +32,10 @@ fallen = np.asarray(per.fallen, bool); failed = np.asarray(per.failures, bool)
 q = np.asarray(traj.body_quat)
 frame = cfg.control.timestep * cfg.control.record_every
 _, up = (np.asarray(a, float) for a in torso_axes(q[fallen]))
-rows = []
+rows, cycles = [], cycle_seconds(lengths, cfg)
 for (g, r), onset in zip(zip(*np.nonzero(fallen)), fall_onsets(up)):
     on = int(onset) * frame
-    n = lengths[g]; cyc = n * int(posture_steps(n, cfg)) * cfg.control.timestep
+    n = lengths[g]; cyc = cycles[g]
     rows.append({"gait": int(g), "rollout": int(r), "postures": n, "cycle_s": cyc, "onset_s": on,
                  "cycle_index": int(on // cyc), "phase": (on % cyc) / cyc})
 walk = cfg.walk_steps * cfg.control.timestep
